@@ -1,0 +1,18 @@
+"""talkmesh: speech-driven 3D facial animation as a cached, incremental, parallel workflow.
+
+`snakemake --cores 2` builds the embedded demo studio and runs every stage on it.
+"""
+
+
+configfile: "config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/demo.smk"
+
+
+rule all:
+    """Everything: the demo studio and, on it, every stage of the workflow."""
+    input:
+        rules.demo.input,
+    default_target: True

@@ -1,0 +1,28 @@
+# talkmesh configuration. The defaults run the embedded demo: no data of your own is needed.
+# Override with --configfile my.yaml or --config key=value. Validated against workflow/schemas/config.schema.yaml.
+
+corpus:
+  video: null        # the training talking-face video; null builds the demo corpus
+  transcript: null   # its text (one sentence per line) or a Praat TextGrid
+
+meshes:
+  examples: null          # folder or glob of OBJ/PLY example meshes of one connectivity; null uses the demo rig
+  reference: null         # which example is neutral (file stem); null: "neutral"
+  feature_vertices: null  # JSON with the 48 vertex ids in tracking-point order
+  simplify_to: null       # decimate all examples to this many vertices, keeping one connectivity
+
+tracking:
+  points: null       # the 48 points on the corpus reference frame; null uses results/demo/points.json
+
+utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
+drive: {}            # name: {video: path, points: path-or-null}
+
+demo:
+  seed: 0            # identity of the synthetic speaker (face proportions, skin, layout) and of the performance
+  seconds: 90        # corpus length
+  width: 640
+  height: 480
+  held_out: 3        # held-out sentences, never in the corpus
+  rig: null          # a folder of ARKit-named blendshape meshes to use instead of the procedural face
+  supersample: 1     # anti-aliasing of the renderer (sub-pixels per pixel along each axis)
+  film_chunks: 4     # the corpus is rendered in this many parallel jobs

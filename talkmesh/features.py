@@ -1,0 +1,53 @@
+"""The 48 facial feature points: their order, names and the regions the bounding-box ratios use.
+
+The order follows the image from the viewer's left to right the way the 68-point (iBUG / Multi-PIE)
+convention does: "right" means the subject's right, which appears on the left of a frontal image.
+"""
+
+FEATURE_NAMES = (
+    # eyes, 4 each: outer corner, top of the upper lid, inner corner, bottom of the lower lid
+    "right_eye_outer", "right_eye_top", "right_eye_inner", "right_eye_bottom",
+    "left_eye_inner", "left_eye_top", "left_eye_outer", "left_eye_bottom",
+    # brows, 3 each, from the viewer's left to right
+    "right_brow_outer", "right_brow_middle", "right_brow_inner",
+    "left_brow_inner", "left_brow_middle", "left_brow_outer",
+    # nose
+    "nose_bridge", "nose_tip", "nose_right_wing", "nose_left_wing",
+    # outer lip contour, 12: right corner, upper lip left to right, left corner, lower lip right to left
+    "lip_outer_right_corner", "lip_outer_upper_1", "lip_outer_upper_2", "lip_outer_upper_middle",
+    "lip_outer_upper_4", "lip_outer_upper_5", "lip_outer_left_corner", "lip_outer_lower_5",
+    "lip_outer_lower_4", "lip_outer_lower_middle", "lip_outer_lower_2", "lip_outer_lower_1",
+    # inner lip contour, 8: right corner, upper left to right, left corner, lower right to left
+    "lip_inner_right_corner", "lip_inner_upper_1", "lip_inner_upper_middle", "lip_inner_upper_3",
+    "lip_inner_left_corner", "lip_inner_lower_3", "lip_inner_lower_middle", "lip_inner_lower_1",
+    # jaw and cheeks, 10: along the face from the viewer's left cheek round the chin, then below the lip
+    "right_cheek", "right_jaw_upper", "right_jaw", "right_chin", "chin",
+    "left_chin", "left_jaw", "left_jaw_upper", "left_cheek", "below_lower_lip",
+)
+assert len(FEATURE_NAMES) == 48
+
+FEATURE_INDEX = {name: index for index, name in enumerate(FEATURE_NAMES)}
+
+# The four regions whose bounding boxes give the image-to-mesh scale ratios (algorithms.md 4.2).
+RIGHT_EYE = tuple(range(0, 4))
+LEFT_EYE = tuple(range(4, 8))
+MOUTH = tuple(range(18, 38))
+FACE = tuple(range(48))
+
+OUTER_LIP = tuple(range(18, 30))
+INNER_LIP = tuple(range(30, 38))
+INNER_LIP_UPPER_MIDDLE = FEATURE_INDEX["lip_inner_upper_middle"]
+INNER_LIP_LOWER_MIDDLE = FEATURE_INDEX["lip_inner_lower_middle"]
+MOUTH_CORNERS = (FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_outer_left_corner"])
+EYE_OUTER_CORNERS = (FEATURE_INDEX["right_eye_outer"], FEATURE_INDEX["left_eye_outer"])
+
+
+def feature_region(index):
+    """The ratio region of feature point ``index``: 'right_eye', 'left_eye', 'mouth' or 'face'."""
+    if index in RIGHT_EYE:
+        return "right_eye"
+    if index in LEFT_EYE:
+        return "left_eye"
+    if index in MOUTH:
+        return "mouth"
+    return "face"

@@ -1,0 +1,741 @@
+"""Mesh-based inverse kinematics (Sumner, Zwicker, Gotsman, Popović 2005) and the baselines it is measured against.
+
+MeshIK poses a mesh so that a few handle vertices land on their targets while the rest of the mesh stays in
+the space spanned by example meshes of one connectivity. A mesh is described by its deformation gradients:
+for each triangle, the 3x3 map from the reference triangle (with a fourth vertex off its plane) to the posed
+one. The solve looks for vertex positions whose gradients are closest to a blend of the examples' gradients,
+over the blend weights too:
+
+- ``space="linear"``: the blend is a weighted sum of the examples' gradients;
+- ``space="nonlinear"``: each gradient is split into rotation and stretch (polar decomposition); rotations
+  are blended through their logarithms, stretches linearly, so large rotations (a jaw hinge) do not shrink.
+
+The handles are hard constraints (or soft, with ``constraint_weight``), so the system matrix
+``A = G_u^T G_u`` of the free coordinates never changes: it is factored once (sparse Cholesky) and every
+Gauss-Newton iteration costs k + 1 back-substitutions per coordinate and a small k x k Schur system.
+"""
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.sparse as sparse
+import scipy.sparse.linalg
+from cholespy import CholeskySolverD, MatrixType
+from scipy.spatial.transform import Rotation
+
+from talkmesh.errors import InputError
+from talkmesh.meshes import check_triangles, check_vertex_ids
+
+SPACES = ("linear", "nonlinear")
+DEPTHS = ("free", "blend")
+
+# Relative weight of the term that pins the otherwise free translation of an unconstrained depth block.
+_ANCHOR_WEIGHT = 1e-8
+
+
+class MeshIK:
+    """Pose a mesh inside the space of example meshes so that handle vertices reach their targets.
+
+    Parameters
+    ----------
+    examples : sequence of (n, 3) float
+        Example meshes of one connectivity; ``examples[reference]`` is the rest pose. The reference takes
+        part in the blend (its gradients are the identity).
+    faces : (m, 3) int
+        Triangles shared by all examples.
+    handles : (h,) int
+        Vertex ids whose positions `solve` is given.
+    reference : int
+        Index of the rest pose (neutral face) in ``examples``.
+    space : {"nonlinear", "linear"}
+        How example gradients are blended (see the module docstring).
+    constraint_weight : float, optional
+        ``None`` (default) makes the handles hard constraints. A number makes them soft: the squared distance
+        of a handle from its target costs ``constraint_weight`` times one triangle's squared gradient error
+        per squared mean edge length. Soft handles stop the mesh from chasing noisy targets.
+    depth : {"free", "blend"}
+        What fixes the handles' depth (z) when `solve` gets x and y only. ``"free"``: nothing; the example
+        space decides the shape in depth, and only the depth translation (which x and y cannot tell) is pinned,
+        weakly, to the vertex blend ``z_ref + sum_i w_i (z_i - z_ref)`` of the examples with the current
+        weights. ``"blend"``: the handles' depth is that vertex blend, a hard (or soft) constraint.
+    smoothing : float
+        Temporal smoothing of the weights: a penalty ``smoothing * scale * |w - w_previous|^2``, where the
+        scale is the mean squared gradient change of the examples, so ``smoothing=1`` makes one unit of
+        weight change cost as much as an average example's deformation.
+    max_iterations : int
+        Gauss-Newton iterations per `solve` (nonlinear space).
+    tolerance : float
+        Stop when the weight update moves no vertex by more than ``tolerance`` times the reference's
+        bounding-box diagonal.
+    area_weighted : bool
+        Weight each triangle's gradient error by its reference area, which makes the energy independent of
+        how finely a region is meshed. Sumner et al. weight triangles equally.
+
+    Attributes
+    ----------
+    weights : (k,) float64
+        Blend weights of the last solve (the warm start of the next one); ``reset`` restores the rest pose.
+    iterations : int
+        Gauss-Newton iterations the last solve took.
+    """
+
+    def __init__(self, examples, faces, handles, reference=0, space="nonlinear", *, constraint_weight=None,
+                 depth="free", smoothing=0.0, max_iterations=20, tolerance=1e-4, area_weighted=False):
+        self.examples = _check_examples(examples, reference)
+        self.faces = np.asarray(faces, dtype=np.int64)
+        self.reference = int(reference)
+        rest = self.examples[self.reference]
+        check_triangles(rest, self.faces, "MeshIK examples[reference]")
+        self.handles = check_vertex_ids(handles, rest.shape[0], "MeshIK handles")
+        if space not in SPACES:
+            raise InputError("MeshIK space", f"is {space!r}", f"choose one of {SPACES}")
+        if depth not in DEPTHS:
+            raise InputError("MeshIK depth", f"is {depth!r}", f"choose one of {DEPTHS}")
+        if constraint_weight is not None and not constraint_weight > 0:
+            raise InputError("MeshIK constraint_weight", f"is {constraint_weight!r}",
+                             "give a positive number, or None for hard constraints")
+        self.space, self.depth, self.constraint_weight = space, depth, constraint_weight
+        self.max_iterations, self.smoothing = int(max_iterations), float(smoothing)
+        self.tolerance_distance = tolerance * np.linalg.norm(np.ptp(rest, axis=0))
+
+        vertex_count, face_count = rest.shape[0], len(self.faces)
+        self._vertex_count, self._face_count = vertex_count, face_count
+        face_scale = np.sqrt(_triangle_areas(rest, self.faces)) if area_weighted else np.ones(face_count)
+        inverse_frames = np.linalg.inv(_triangle_frames(rest, self.faces))
+        self._gradient = _gradient_operator(self.faces, vertex_count, inverse_frames, face_scale)
+        # Every example's unknowns: the vertices, then the triangles' fourth vertices.
+        self._example_unknowns = np.concatenate([self.examples, _fourth_vertices(self.examples, self.faces)], axis=1)
+        gradients = _triangle_frames(self.examples, self.faces) @ inverse_frames   # (k, m, 3, 3)
+        self._example_count = len(self.examples)
+        if space == "linear":
+            # (m, c, b, k): element [j, c, b, i] is T_ij[b, c], scaled like the gradient operator's rows.
+            self._example_features = np.ascontiguousarray(
+                (gradients.transpose(1, 3, 2, 0)) * face_scale[:, None, None, None])
+        else:
+            log_rotations, stretches = _split_gradients(gradients, self.faces)
+            self._log_rotations = np.ascontiguousarray(log_rotations.transpose(1, 2, 0))        # (m, 3, k)
+            self._stretches = np.ascontiguousarray(
+                stretches.transpose(1, 2, 3, 0) * face_scale[:, None, None, None])           # (m, 3, 3, k)
+        deviation = (gradients - np.eye(3)) * face_scale[None, :, None, None]
+        self._smoothing_weight = self.smoothing * float(np.mean(np.sum(deviation ** 2, axis=(1, 2, 3))))
+        edges = rest[self.faces[:, [1, 2, 0]]] - rest[self.faces]
+        self._mean_edge = float(np.mean(np.linalg.norm(edges, axis=2)))
+        self._mean_face_scale_squared = float(np.mean(face_scale ** 2))
+        self._systems = {}
+        self._modes = {}
+        self.reset()
+
+    def reset(self, weights=None):
+        """Forget the previous solve: warm-start the next one from ``weights`` (default: the rest pose).
+
+        Parameters
+        ----------
+        weights : (k,) float, optional
+        """
+        if weights is None:
+            weights = np.zeros(self._example_count)
+            weights[self.reference] = 1.0
+        self.weights = np.array(weights, dtype=np.float64)
+        self.iterations = 0
+
+    def solve(self, targets):
+        """Pose the mesh so that the handles reach ``targets``.
+
+        Parameters
+        ----------
+        targets : (h, 3) or (h, 2) float
+            Handle positions, in the order of ``handles``; with two columns only x and y are given and the
+            handles' depth is chosen as set by ``depth``.
+
+        Returns
+        -------
+        (n, 3) float64
+            Vertex positions.
+        """
+        targets = np.asarray(targets, dtype=np.float64)
+        handle_count = len(self.handles)
+        if targets.ndim != 2 or targets.shape[0] != handle_count or targets.shape[1] not in (2, 3):
+            raise InputError("MeshIK.solve targets", f"has shape {targets.shape}",
+                             f"give ({handle_count}, 3) positions, or ({handle_count}, 2) for x and y only, "
+                             "one row per handle")
+        if not np.isfinite(targets).all():
+            raise InputError("MeshIK.solve targets", "contains NaN or infinite values",
+                             "drop or interpolate frames whose tracking failed")
+        mode = self._mode(targets.shape[1])
+        if self.space == "linear":
+            return self._solve_linear(mode, targets)
+        return self._solve_nonlinear(mode, targets)
+
+    # -- set-up ----------------------------------------------------------------------------------------------
+
+    def _system(self, kind):
+        """The factored normal matrix of one coordinate block, built on first use."""
+        if kind not in self._systems:
+            soft_weight = None
+            if kind == "soft":
+                soft_weight = self.constraint_weight * self._mean_face_scale_squared / self._mean_edge ** 2
+            self._systems[kind] = _System(kind, self._gradient, self.handles, self._vertex_count, soft_weight)
+        return self._systems[kind]
+
+    def _mode(self, target_columns):
+        """The coordinate blocks for 3D or x,y-only targets, built on first use."""
+        if target_columns in self._modes:
+            return self._modes[target_columns]
+        constrained = "hard" if self.constraint_weight is None else "soft"
+        blocks = [_Block(axis, self._system(constrained), target_column=axis) for axis in range(target_columns)]
+        if target_columns == 2:
+            if self.depth == "free":
+                # Only the depth translation needs pinning; pin it to the blend of the examples' depths.
+                system = self._system("anchored")
+                unknown_depths = self._example_unknowns[:, :, 2]
+                rest_depths = unknown_depths[self.reference]
+                blocks.append(_Block(2, system, constant=system.anchor_rows(rest_depths),
+                                     weight_rows=system.anchor_rows((unknown_depths - rest_depths).T)))
+            else:
+                system = self._system(constrained)
+                rest_depth = self.examples[self.reference, self.handles, 2]
+                depth_change = (self.examples[:, self.handles, 2] - rest_depth).T                   # (h, k)
+                blocks.append(_Block(2, system, constant=system.target_rows @ rest_depth,
+                                     weight_rows=np.asarray(system.target_rows @ depth_change),
+                                     handle_depth=(rest_depth, depth_change)))
+        mode = _Mode(blocks)
+        if self.space == "linear":
+            mode.linear_maps = self._linear_maps(mode)
+        self._modes[target_columns] = mode
+        return mode
+
+    def _linear_maps(self, mode):
+        """Dense maps from targets and previous weights to weights and vertices, for the linear space.
+
+        In the linear space the blended gradients are ``Phi w`` with a constant ``Phi``, so the optimum is an
+        affine function of the targets and the previous weights: one projection through each block's factor,
+        done here once, leaves two small matrix products per frame.
+        """
+        k, h = self._example_count, len(self.handles)
+        schur = self._smoothing_weight * np.eye(k)
+        maps = []
+        for block in mode.blocks:
+            system = block.system
+            # Columns: one per handle target (target blocks only), the constant, then one per weight.
+            target_count = h if block.target_column is not None else 0
+            columns = np.zeros((system.rows, target_count + 1 + k))
+            if target_count:
+                columns[:, :h] = system.target_rows.toarray()
+            else:
+                columns[:, 0] = block.constant
+            columns[:3 * self._face_count, target_count + 1:] = \
+                self._example_features[:, :, block.axis, :].reshape(-1, k)
+            if block.weight_rows is not None:
+                columns[:, target_count + 1:] += block.weight_rows
+            projected, solved = system.project(columns)
+            reduced = columns.T @ columns - projected.T @ solved
+            schur += reduced[target_count + 1:, target_count + 1:]
+            handle_values = np.zeros((h, columns.shape[1]))
+            if target_count:
+                handle_values[:, :h] = np.eye(h)
+            elif block.handle_depth is not None:
+                handle_values[:, 0], handle_values[:, 1:] = block.handle_depth
+            # Per frame: weights from inputs [targets, 1] through "to_weights", vertices from [inputs, weights].
+            maps.append(_LinearMap(to_weights=reduced[target_count + 1:, :target_count + 1],
+                                   to_vertices=system.vertices(solved, handle_values)))
+        return np.linalg.inv(schur), maps
+
+    def _solve_linear(self, mode, targets):
+        inverse_schur, maps = mode.linear_maps
+        block_inputs = [np.append(targets[:, block.target_column] if block.target_column is not None
+                                  else np.zeros(0), 1.0) for block in mode.blocks]
+        right_side = self._smoothing_weight * self.weights
+        for block_map, block_input in zip(maps, block_inputs):
+            right_side = right_side - block_map.to_weights @ block_input
+        self.weights = inverse_schur @ right_side
+        self.iterations = 1
+        vertices = np.empty((self._vertex_count, 3))
+        for block, block_map, block_input in zip(mode.blocks, maps, block_inputs):
+            vertices[:, block.axis] = block_map.to_vertices @ np.concatenate([block_input, self.weights])
+        return vertices
+
+    def _solve_nonlinear(self, mode, targets):
+        k = self._example_count
+        inputs = [block.inputs(targets) for block in mode.blocks]
+        previous_weights = self.weights.copy()
+        weights, step = self.weights.copy(), np.zeros(k)
+        best_objective, best_weights = np.inf, weights
+        for iteration in range(1, self.max_iterations + 1):
+            reduced, positions, displacement = self._linearize(mode, inputs, weights)
+            smoothing_residual = weights - previous_weights
+            objective = reduced[0, 0] + self._smoothing_weight * smoothing_residual @ smoothing_residual
+            if objective > best_objective * (1 + 1e-9):
+                # The Gauss-Newton model overshot (the objective rose): halve the step and try again.
+                step = step / 2
+                weights = best_weights + step
+                continue
+            best_objective, best_weights = objective, weights
+            schur = reduced[1:, 1:] + self._smoothing_weight * np.eye(k)
+            step = -np.linalg.solve(schur, reduced[1:, 0] + self._smoothing_weight * smoothing_residual)
+            step_vertices = displacement @ step
+            weights = weights + step
+            if np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1))) < self.tolerance_distance:
+                break
+        self.weights, self.iterations = weights, iteration
+        return positions + step_vertices
+
+    def _linearize(self, mode, inputs, weights):
+        """Project the blended gradients at ``weights`` and their Jacobian through every block's factor.
+
+        Returns
+        -------
+        reduced : (k + 1, k + 1) float64
+            ``X^T Q X`` summed over blocks, where ``X = [c, K]`` holds the wanted vector and its derivative by
+            the weights and ``Q`` projects onto what the free unknowns cannot reach: entry [0, 0] is the
+            objective, [1:, 0] minus half its gradient, [1:, 1:] the Gauss-Newton matrix.
+        positions : (n, 3) float64
+            The best vertex positions for the blended gradients at ``weights``.
+        displacement : (n, 3, k) float64
+            How those positions move per unit change of each weight.
+        """
+        k, face_rows = self._example_count, 3 * self._face_count
+        features = np.empty((self._face_count, 3, 3, k + 1))
+        _blend_rotations_and_stretches(weights, self._log_rotations, self._stretches, features)
+        features = features.reshape(face_rows, 3, k + 1)
+        reduced = np.zeros((k + 1, k + 1))
+        positions = np.empty((self._vertex_count, 3))
+        displacement = np.empty((self._vertex_count, 3, k))
+        for system, members in mode.groups:
+            axes = [mode.blocks[member].axis for member in members]
+            if system.rows == face_rows and axes == [0, 1, 2]:
+                columns = features
+            else:
+                columns = np.zeros((system.rows, len(members), k + 1))
+                columns[:face_rows] = features[:, axes]
+            for index, member in enumerate(members):
+                block, (constant, _, _) = mode.blocks[member], inputs[member]
+                columns[:, index, 0] += constant
+                if block.weight_rows is not None:
+                    columns[:, index, 1:] += block.weight_rows
+                    columns[:, index, 0] += block.weight_rows @ weights
+            projected, solved = system.project(columns.reshape(system.rows, -1))
+            projected = projected.reshape(-1, len(members), k + 1)
+            solved = solved.reshape(-1, len(members), k + 1)
+            reduced += np.tensordot(columns, columns, axes=([0, 1], [0, 1]))
+            reduced -= np.tensordot(projected, solved, axes=([0, 1], [0, 1]))
+            for index, member in enumerate(members):
+                _, handle_rest, handle_change = inputs[member]
+                handle_values = np.zeros((len(self.handles), k + 1))
+                if handle_change is not None:
+                    handle_values[:, 0] = handle_rest + handle_change @ weights
+                    handle_values[:, 1:] = handle_change
+                elif handle_rest is not None:
+                    handle_values[:, 0] = handle_rest
+                mapped = system.vertices(solved[:, index], handle_values)
+                axis = mode.blocks[member].axis
+                positions[:, axis] = mapped[:, 0]
+                displacement[:, axis] = mapped[:, 1:]
+        return reduced, positions, displacement
+
+
+@dataclass
+class _Block:
+    """One coordinate (x, y or z) of the solve: its factored system and where its handle values come from.
+
+    Exactly one source: ``target_column`` (the targets give the handles), ``handle_depth`` (the handles follow
+    the weights, with ``constant`` and ``weight_rows`` the matching wanted-vector rows) or neither (anchored).
+    """
+
+    axis: int
+    system: "_System"
+    target_column: int = None
+    constant: np.ndarray = None     # (rows,) part of the wanted vector fixed at set-up
+    weight_rows: np.ndarray = None  # (rows, k) part of the wanted vector linear in the weights
+    handle_depth: tuple = None      # (rest (h,), change (h, k)): handle values = rest + change @ weights
+
+    def inputs(self, targets):
+        """(constant rows, handle values at rest or None, their change per weight or None) for one solve."""
+        if self.target_column is not None:
+            given = targets[:, self.target_column]
+            return self.system.target_rows @ given, given, None
+        if self.handle_depth is not None:
+            return self.constant, self.handle_depth[0], self.handle_depth[1]
+        return self.constant, None, None
+
+
+@dataclass
+class _LinearMap:
+    to_weights: np.ndarray   # (k, p + 1): block inputs [targets, 1] to (minus) the weights' right-hand side
+    to_vertices: np.ndarray  # (n, p + 1 + k): [inputs, weights] to the block's vertex coordinates
+
+
+class _Mode:
+    """The coordinate blocks for one kind of target (3D or x,y only), grouped by shared factor."""
+
+    def __init__(self, blocks):
+        self.blocks = blocks
+        self.groups = []
+        for index, block in enumerate(blocks):
+            for system, members in self.groups:
+                if system is block.system:
+                    members.append(index)
+                    break
+            else:
+                self.groups.append((block.system, [index]))
+        self.linear_maps = None
+
+
+class _System:
+    """The least-squares system ``min |E y - c|^2`` of one coordinate block, with ``E^T E`` factored once.
+
+    ``kind`` says how the handles enter:
+
+    - ``"hard"``: handle coordinates are not unknowns; ``E`` is the gradient operator's free columns and the
+      handles move to the right-hand side through ``target_rows = -G_c``.
+    - ``"soft"``: every coordinate is unknown; ``E`` stacks ``sqrt(mu) S`` (S selects the handles) under the
+      gradient operator, and ``target_rows`` puts ``sqrt(mu)`` times the targets beside it.
+    - ``"anchored"``: no handles (depth under x,y-only targets); ``E`` stacks ``sqrt(eps) I`` under the gradient
+      operator, pinning the translation that nothing else fixes.
+    """
+
+    def __init__(self, kind, gradient, handles, vertex_count, soft_weight=None):
+        self.kind, self.handles, self.vertex_count = kind, handles, vertex_count
+        unknown_count = gradient.shape[1]
+        if kind == "hard":
+            self.free = np.setdiff1d(np.arange(unknown_count), handles)
+            matrix = gradient[:, self.free]
+            self.target_rows = -gradient[:, handles].tocsr()
+        elif kind == "soft":
+            selection = sparse.csr_matrix((np.full(len(handles), np.sqrt(soft_weight)),
+                                           (np.arange(len(handles)), handles)), shape=(len(handles), unknown_count))
+            matrix = sparse.vstack([gradient, selection])
+            self.target_rows = sparse.vstack([sparse.csr_matrix((gradient.shape[0], len(handles))),
+                                              np.sqrt(soft_weight) * sparse.identity(len(handles))]).tocsr()
+        else:
+            self.anchor_weight = np.sqrt(_ANCHOR_WEIGHT * gradient.power(2).sum() / unknown_count)
+            matrix = sparse.vstack([gradient, self.anchor_weight * sparse.identity(unknown_count)])
+            self.target_rows = None
+        self.rows = matrix.shape[0]
+        self.transpose = matrix.T.tocsr()
+        normal = (self.transpose @ matrix).tocoo()
+        self.solver = CholeskySolverD(normal.shape[0], normal.row.astype(np.int32), normal.col.astype(np.int32),
+                                      normal.data.astype(np.float64), MatrixType.COO)
+
+    def anchor_rows(self, values):
+        """Rows of the anchored system's wanted vector that pull the unknowns (u,) or (u, p) towards ``values``."""
+        padding = np.zeros((self.rows - len(values),) + values.shape[1:])
+        return np.concatenate([padding, self.anchor_weight * values])
+
+    def project(self, columns):
+        """``E^T X`` and ``(E^T E)^-1 E^T X`` for a (rows, p) array X."""
+        projected = np.ascontiguousarray(self.transpose @ columns)
+        solved = np.empty_like(projected)
+        self.solver.solve(projected, solved)
+        return projected, solved
+
+    def vertices(self, solved, handle_values):
+        """Vertex coordinates (n, p) from solved unknowns (u, p) and, for hard constraints, handle values (h, p)."""
+        if self.kind != "hard":
+            return solved[:self.vertex_count]
+        result = np.empty((self.vertex_count, solved.shape[1]))
+        free_vertex_count = self.vertex_count - len(self.handles)
+        result[self.free[:free_vertex_count]] = solved[:free_vertex_count]
+        result[self.handles] = handle_values
+        return result
+
+
+def harmonic_deform(neutral, faces, handles, targets):
+    """Baseline without examples: move the handles and spread their displacement harmonically.
+
+    Minimizes the cotangent-Laplacian (Dirichlet) energy of the displacement field with the handles'
+    displacements fixed. With x,y-only targets the handles keep their neutral depth.
+
+    Parameters
+    ----------
+    neutral : (n, 3) float
+    faces : (m, 3) int
+    handles : (h,) int
+    targets : (h, 3) or (h, 2) float
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    neutral = np.asarray(neutral, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    handles = check_vertex_ids(handles, len(neutral), "harmonic_deform handles")
+    targets = np.asarray(targets, dtype=np.float64)
+    laplacian = _cotangent_laplacian(neutral, faces)
+    free = np.setdiff1d(np.arange(len(neutral)), handles)
+    handle_displacement = np.zeros((len(handles), 3))
+    handle_displacement[:, :targets.shape[1]] = targets - neutral[handles, :targets.shape[1]]
+    free_block = laplacian[free][:, free]
+    # A tiny diagonal keeps vertices of handle-free components at rest instead of making the system singular.
+    free_block = free_block + 1e-10 * free_block.diagonal().mean() * sparse.identity(len(free))
+    solve = scipy.sparse.linalg.factorized(free_block.tocsc())
+    right_side = -(laplacian[free][:, handles] @ handle_displacement)
+    displacement = np.zeros_like(neutral)
+    displacement[handles] = handle_displacement
+    displacement[free] = np.column_stack([solve(right_side[:, axis]) for axis in range(3)])
+    return neutral + displacement
+
+
+def linear_blend(examples, handles, targets, reference=0, regularization=1e-6):
+    """Baseline: blendshape weights fitted to the handle targets by least squares, applied to all vertices.
+
+    ``vertices = rest + sum_i w_i (examples[i] - rest)``, with ``w`` minimizing the handles' squared distance
+    to the targets (x and y only for (h, 2) targets) plus a small ridge term.
+
+    Parameters
+    ----------
+    examples : sequence of (n, 3) float
+    handles : (h,) int
+    targets : (h, 3) or (h, 2) float
+    reference : int
+    regularization : float
+        Ridge weight relative to the mean squared handle displacement of the examples.
+
+    Returns
+    -------
+    vertices : (n, 3) float64
+    weights : (k,) float64
+        Weight of each example (the reference's is 0).
+    """
+    examples = _check_examples(examples, reference)
+    handles = check_vertex_ids(handles, examples.shape[1], "linear_blend handles")
+    targets = np.asarray(targets, dtype=np.float64)
+    rest = examples[reference]
+    changes = examples - rest                                                     # (k, n, 3)
+    columns = targets.shape[1]
+    design = changes[:, handles, :columns].reshape(len(examples), -1).T          # (h * columns, k)
+    offsets = (targets - rest[handles, :columns]).ravel()
+    normal = design.T @ design
+    normal += regularization * max(np.trace(normal) / len(normal), np.finfo(float).tiny) * np.eye(len(normal))
+    weights = np.linalg.solve(normal, design.T @ offsets)
+    return rest + np.tensordot(weights, changes, axes=1), weights
+
+
+def _check_examples(examples, reference):
+    """Stack the example meshes into (k, n, 3) float64, with messages for the ways they can disagree."""
+    arrays = [np.asarray(example, dtype=np.float64) for example in examples]
+    if not arrays:
+        raise InputError("MeshIK examples", "is empty", "give the neutral mesh and the expression meshes")
+    for index, array in enumerate(arrays):
+        if array.ndim != 2 or array.shape[1] != 3:
+            raise InputError("MeshIK examples", f"example {index} has shape {array.shape}",
+                             "give every example as an (n, 3) array of vertex positions")
+        if len(array) != len(arrays[0]):
+            raise InputError("MeshIK examples", f"example {index} has {len(array)} vertices, example 0 has "
+                                                f"{len(arrays[0])}",
+                             "give examples of one connectivity (load them with talkmesh.meshes.load_examples)")
+        if not np.isfinite(array).all():
+            raise InputError("MeshIK examples", f"example {index} has NaN or infinite coordinates",
+                             "repair or drop that example")
+    if isinstance(reference, bool) or not isinstance(reference, (int, np.integer)) or \
+            not 0 <= reference < len(arrays):
+        raise InputError("MeshIK reference", f"is {reference!r}, with {len(arrays)} examples",
+                         f"give the index (0 to {len(arrays) - 1}) of the neutral example")
+    return np.stack(arrays)
+
+
+def _triangle_frames(vertices, faces):
+    """Per-triangle frames ``[v2 - v1, v3 - v1, v4 - v1]`` as columns, with the fourth vertex off the plane.
+
+    ``v4 - v1 = n / sqrt(|n|)`` for ``n = (v2 - v1) x (v3 - v1)``, so the offset scales like an edge.
+
+    Parameters
+    ----------
+    vertices : (..., n, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    (..., m, 3, 3) float64
+    """
+    corners = vertices[..., faces, :]
+    first_edge = corners[..., 1, :] - corners[..., 0, :]
+    second_edge = corners[..., 2, :] - corners[..., 0, :]
+    normal = np.cross(first_edge, second_edge)
+    length = np.linalg.norm(normal, axis=-1, keepdims=True)
+    offset = normal / np.sqrt(np.maximum(length, np.finfo(float).tiny))
+    return np.stack([first_edge, second_edge, offset], axis=-1)
+
+
+def _fourth_vertices(vertices, faces):
+    """(..., m, 3) float64: each triangle's fourth vertex (see `_triangle_frames`) for (..., n, 3) vertices."""
+    return vertices[..., faces[:, 0], :] + _triangle_frames(vertices, faces)[..., 2]
+
+
+def _triangle_areas(vertices, faces):
+    corners = vertices[faces]
+    return 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+
+
+def _gradient_operator(faces, vertex_count, inverse_frames, face_scale):
+    """Sparse map from one coordinate of all unknowns to that row of every triangle's deformation gradient.
+
+    Unknowns are the n vertices then the m fourth vertices. Row ``3 j + c`` gives ``T_j[axis, c]``: with
+    ``E = [x2 - x1, x3 - x1, x4 - x1]`` and ``T = E V^-1``, the weight of x1 is minus the column sum of ``V^-1``.
+
+    Returns
+    -------
+    (3 m, n + m) scipy.sparse.csr_matrix
+    """
+    face_count = len(faces)
+    weights = np.concatenate([-inverse_frames.sum(axis=1)[:, None], inverse_frames], axis=1)
+    weights = weights.transpose(0, 2, 1) * face_scale[:, None, None]                  # (m, c, 4 unknowns)
+    unknowns = np.column_stack([faces, vertex_count + np.arange(face_count)])         # (m, 4)
+    rows = np.repeat(np.arange(3 * face_count), 4)
+    columns = np.broadcast_to(unknowns[:, None, :], (face_count, 3, 4)).reshape(-1)
+    return sparse.csr_matrix((weights.reshape(-1), (rows, columns)),
+                             shape=(3 * face_count, vertex_count + face_count))
+
+
+def _split_gradients(gradients, faces):
+    """Polar decomposition ``T = R S`` of every gradient, with rotations as neighbour-consistent log vectors.
+
+    Parameters
+    ----------
+    gradients : (k, m, 3, 3) float64
+    faces : (m, 3) int64
+
+    Returns
+    -------
+    log_rotations : (k, m, 3) float64
+        Axis times angle of each R.
+    stretches : (k, m, 3, 3) float64
+        Symmetric S (a reflection, from a flipped triangle, stays in S so that R is a rotation).
+    """
+    left, singular_values, right = np.linalg.svd(gradients)
+    flipped = np.linalg.det(left @ right) < 0
+    left[flipped, :, 2] *= -1
+    singular_values[flipped, 2] *= -1
+    rotations = left @ right
+    stretches = (right.swapaxes(-1, -2) * singular_values[..., None, :]) @ right
+    log_rotations = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_rotvec().reshape(gradients.shape[:2] + (3,))
+    return _choose_consistent_logs(log_rotations, faces), stretches
+
+
+def _choose_consistent_logs(log_rotations, faces):
+    """Pick, for rotations beyond 90 degrees, the log (angle a or a - 2 pi) that agrees with the neighbours.
+
+    A rotation near pi has two nearly equal logs; blending logs of neighbouring triangles that picked
+    opposite ones would tear the mesh (Sumner et al. 2005, footnote 1).
+    """
+    adjacency = _face_adjacency(faces)
+    neighbour_count = np.maximum(np.asarray(adjacency.sum(axis=1)).ravel(), 1)
+    example_count, face_count = log_rotations.shape[:2]
+    by_face = log_rotations.transpose(1, 0, 2).reshape(face_count, -1)
+    neighbour_mean = (adjacency @ by_face / neighbour_count[:, None]).reshape(face_count, example_count, 3)
+    neighbour_mean = neighbour_mean.transpose(1, 0, 2)
+    angles = np.linalg.norm(log_rotations, axis=-1, keepdims=True)
+    alternative = log_rotations * (1 - 2 * np.pi / np.maximum(angles, np.finfo(float).tiny))
+    closer = np.linalg.norm(alternative - neighbour_mean, axis=-1) < np.linalg.norm(log_rotations - neighbour_mean,
+                                                                                    axis=-1)
+    use_alternative = (angles[..., 0] > np.pi / 2) & closer
+    return np.where(use_alternative[..., None], alternative, log_rotations)
+
+
+def _face_adjacency(faces):
+    """(m, m) sparse 0/1 matrix of triangles sharing an edge."""
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    owner = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, owner = edges[order], owner[order]
+    shared = (edges[1:] == edges[:-1]).all(axis=1)
+    first, second = owner[:-1][shared], owner[1:][shared]
+    adjacency = sparse.coo_matrix((np.ones(len(first)), (first, second)), shape=(len(faces), len(faces)))
+    return (adjacency + adjacency.T).tocsr()
+
+
+def _cotangent_laplacian(vertices, faces):
+    """(n, n) positive semi-definite cotangent Laplacian (half-cotangent weights per edge)."""
+    corners = vertices[faces]
+    rows, columns, weights = [], [], []
+    for corner in range(3):
+        after, before = (corner + 1) % 3, (corner + 2) % 3
+        first = corners[:, after] - corners[:, corner]
+        second = corners[:, before] - corners[:, corner]
+        cotangent = np.sum(first * second, axis=1) / np.maximum(
+            np.linalg.norm(np.cross(first, second), axis=1), np.finfo(float).tiny)
+        rows.append(faces[:, after])
+        columns.append(faces[:, before])
+        weights.append(cotangent / 2)
+    rows, columns, weights = map(np.concatenate, (rows, columns, weights))
+    count = len(vertices)
+    edge_weights = sparse.coo_matrix((weights, (rows, columns)), shape=(count, count))
+    edge_weights = (edge_weights + edge_weights.T).tocsr()
+    return sparse.diags(np.asarray(edge_weights.sum(axis=1)).ravel()) - edge_weights
+
+
+@numba.njit(cache=True)
+def _blend_rotations_and_stretches(weights, log_rotations, stretches, out):
+    """Blended gradients ``T_j(w) = exp(sum_i w_i log R_ij) (sum_i w_i S_ij)`` and their derivatives by w.
+
+    The derivative of the exponential is exact: ``d exp(theta) = exp(theta) [J_r(theta) d theta]_x`` with
+    the right Jacobian ``J_r``, so ``dT/dw_i = R ([J_r log R_i]_x S + S_i)``.
+
+    Parameters
+    ----------
+    weights : (k,) float64
+    log_rotations : (m, 3, k) float64
+    stretches : (m, 3, 3, k) float64
+    out : (m, 3, 3, k + 1) float64
+        Filled with ``out[j, c, b, 0] = T_j[b, c]`` and ``out[j, c, b, 1 + i] = dT_j[b, c] / dw_i``.
+    """
+    face_count, _, example_count = log_rotations.shape
+    theta = np.empty(3)
+    stretch = np.empty((3, 3))
+    rotation = np.empty((3, 3))
+    jacobian = np.empty((3, 3))
+    tangent = np.empty((3, example_count))
+    moved = np.empty((3, example_count))
+    for face in range(face_count):
+        for a in range(3):
+            theta[a] = 0.0
+            for i in range(example_count):
+                theta[a] += weights[i] * log_rotations[face, a, i]
+            for c in range(3):
+                total = 0.0
+                for i in range(example_count):
+                    total += weights[i] * stretches[face, a, c, i]
+                stretch[a, c] = total
+        angle_squared = theta[0] ** 2 + theta[1] ** 2 + theta[2] ** 2
+        angle = np.sqrt(angle_squared)
+        if angle < 1e-2:
+            sine_term = 1.0 - angle_squared / 6.0 + angle_squared ** 2 / 120.0
+            cosine_term = 0.5 - angle_squared / 24.0 + angle_squared ** 2 / 720.0
+            cubic_term = 1.0 / 6.0 - angle_squared / 120.0 + angle_squared ** 2 / 5040.0
+        else:
+            sine_term = np.sin(angle) / angle
+            cosine_term = (1.0 - np.cos(angle)) / angle_squared
+            cubic_term = (angle - np.sin(angle)) / (angle_squared * angle)
+        # skew = [theta]_x, skew @ skew = theta theta^T - |theta|^2 I
+        for a in range(3):
+            for b in range(3):
+                square = theta[a] * theta[b] - (angle_squared if a == b else 0.0)
+                rotation[a, b] = (1.0 if a == b else 0.0) + cosine_term * square
+                jacobian[a, b] = (1.0 if a == b else 0.0) + cubic_term * square
+        rotation[0, 1] -= sine_term * theta[2]
+        rotation[1, 0] += sine_term * theta[2]
+        rotation[0, 2] += sine_term * theta[1]
+        rotation[2, 0] -= sine_term * theta[1]
+        rotation[1, 2] -= sine_term * theta[0]
+        rotation[2, 1] += sine_term * theta[0]
+        jacobian[0, 1] += cosine_term * theta[2]
+        jacobian[1, 0] -= cosine_term * theta[2]
+        jacobian[0, 2] -= cosine_term * theta[1]
+        jacobian[2, 0] += cosine_term * theta[1]
+        jacobian[1, 2] += cosine_term * theta[0]
+        jacobian[2, 1] -= cosine_term * theta[0]
+        for a in range(3):
+            for i in range(example_count):
+                tangent[a, i] = (jacobian[a, 0] * log_rotations[face, 0, i] + jacobian[a, 1] * log_rotations[face, 1, i]
+                                 + jacobian[a, 2] * log_rotations[face, 2, i])
+        for c in range(3):
+            for b in range(3):
+                out[face, c, b, 0] = rotation[b, 0] * stretch[0, c] + rotation[b, 1] * stretch[1, c] \
+                    + rotation[b, 2] * stretch[2, c]
+            for i in range(example_count):
+                moved[0, i] = tangent[1, i] * stretch[2, c] - tangent[2, i] * stretch[1, c] + stretches[face, 0, c, i]
+                moved[1, i] = tangent[2, i] * stretch[0, c] - tangent[0, i] * stretch[2, c] + stretches[face, 1, c, i]
+                moved[2, i] = tangent[0, i] * stretch[1, c] - tangent[1, i] * stretch[0, c] + stretches[face, 2, c, i]
+            for b in range(3):
+                for i in range(example_count):
+                    out[face, c, b, 1 + i] = rotation[b, 0] * moved[0, i] + rotation[b, 1] * moved[1, i] \
+                        + rotation[b, 2] * moved[2, i]

@@ -1,0 +1,10 @@
+# The tiny preset for CI and tests: about 10 s of corpus at 320x240, one held-out sentence.
+demo:
+  seed: 0
+  seconds: 10
+  width: 320
+  height: 240
+  held_out: 3
+  rig: null
+  supersample: 1
+  film_chunks: 2

@@ -1,0 +1,150 @@
+"""MeshIK on small synthetic example sets: reproduction, generalisation, rotations, x,y-only targets, speed-ups
+and the errors users meet."""
+import numpy as np
+import pytest
+
+from talkmesh.errors import InputError
+from talkmesh.meshik import MeshIK, harmonic_deform, linear_blend
+
+from test_meshes import wavy_grid
+
+VERTICES, FACES = wavy_grid()
+SIZE = np.linalg.norm(np.ptp(VERTICES, axis=0))
+# Handles: the clamped left edge's ends, points along the middle and the free right edge.
+HANDLES = np.array([0, 19, 150, 169, 250, 269, 330, 349, 410, 429, 460, 470, 479])
+
+
+def bend(vertices, angle, start=0.4, length=0.8):
+    """Roll the part of the sheet right of ``start`` around an axis parallel to y, by ``angle`` radians."""
+    curvature = angle / length
+    arc = np.clip(vertices[:, 0] - start, 0, length)
+    beyond = vertices[:, 0] - start - arc
+    theta = curvature * arc
+    radius = 1 / curvature - vertices[:, 2]
+    bent = vertices.copy()
+    bent[:, 0] = np.where(arc > 0, start + radius * np.sin(theta) + beyond * np.cos(theta), vertices[:, 0])
+    bent[:, 2] = np.where(arc > 0, 1 / curvature - radius * np.cos(theta) + beyond * np.sin(theta), vertices[:, 2])
+    return bent
+
+
+def bulge(vertices):
+    """A depth bulge that comes with an in-plane stretch, so x and y tell how far it went."""
+    x, y = vertices[:, 0], vertices[:, 1]
+    return vertices + np.column_stack([0.15 * x * (1.2 - x), 0 * x, 0.3 * np.sin(np.pi * x / 1.2) * np.sin(np.pi * y)])
+
+
+def stretch(vertices):
+    return vertices * [1.0, 1.3, 1.0]
+
+
+EXAMPLES = [VERTICES, bend(VERTICES, 1.2), bulge(VERTICES), stretch(VERTICES)]
+
+
+def max_error(vertices, truth):
+    return float(np.max(np.linalg.norm(vertices - truth, axis=1)))
+
+
+@pytest.mark.parametrize("space", ["linear", "nonlinear"])
+def test_solve_reproduces_each_example_from_its_handles(space):
+    solver = MeshIK(EXAMPLES, FACES, HANDLES, space=space)
+    for index, example in enumerate(EXAMPLES):
+        solver.reset()
+        assert max_error(solver.solve(example[HANDLES]), example) < 1e-6 * SIZE
+        assert solver.weights[index] == pytest.approx(1, abs=1e-6)
+
+
+def test_heldout_bend_is_recovered_better_than_by_harmonic_deformation():
+    heldout = bend(VERTICES, 0.7)
+    targets = heldout[HANDLES]
+    nonlinear = max_error(MeshIK(EXAMPLES, FACES, HANDLES).solve(targets), heldout)
+    linear = max_error(MeshIK(EXAMPLES, FACES, HANDLES, space="linear").solve(targets), heldout)
+    harmonic = max_error(harmonic_deform(VERTICES, FACES, HANDLES, targets), heldout)
+    assert nonlinear < 0.1 * harmonic
+    assert linear < 0.5 * harmonic
+
+
+def test_nonlinear_space_follows_a_large_rotation_that_the_linear_space_shrinks():
+    examples = [VERTICES, bend(VERTICES, 2.6)]
+    heldout = bend(VERTICES, 1.3)
+    handles = HANDLES[[0, 1, 10, 11, 12]]
+    nonlinear = max_error(MeshIK(examples, FACES, handles).solve(heldout[handles]), heldout)
+    linear = max_error(MeshIK(examples, FACES, handles, space="linear").solve(heldout[handles]), heldout)
+    assert nonlinear < 0.01 * SIZE
+    assert nonlinear < 0.2 * linear
+
+
+@pytest.mark.parametrize("space, depth, tolerance", [
+    ("linear", "free", 1e-6), ("linear", "blend", 1e-6), ("nonlinear", "blend", 0.04), ("nonlinear", "free", 0.07)])
+def test_xy_only_targets_recover_depth_from_the_examples(space, depth, tolerance):
+    # A linear blend of two examples: exact in the linear space, about 1% of the size away from the
+    # nonlinear space even with 3D targets; the handles' x,y alone leave a bend and a bulge hard to tell apart.
+    heldout = VERTICES + 0.6 * (EXAMPLES[2] - VERTICES) + 0.5 * (EXAMPLES[3] - VERTICES)
+    solver = MeshIK(EXAMPLES, FACES, HANDLES, space=space, depth=depth)
+    solved = solver.solve(heldout[HANDLES, :2])
+    np.testing.assert_allclose(solved[HANDLES, :2], heldout[HANDLES, :2], atol=1e-9)
+    assert max_error(solved, heldout) < tolerance * SIZE
+    flat = max_error(harmonic_deform(VERTICES, FACES, HANDLES, heldout[HANDLES, :2]), heldout)
+    assert max_error(solved, heldout) < 0.6 * flat
+
+
+def test_warm_start_from_the_previous_frame_takes_fewer_iterations():
+    frames = [bend(VERTICES, angle)[HANDLES] for angle in np.linspace(0.3, 0.9, 8)]
+    warm = MeshIK(EXAMPLES, FACES, HANDLES)
+    warm_iterations, cold_iterations = [], []
+    for targets in frames:
+        warm.solve(targets)
+        warm_iterations.append(warm.iterations)
+    cold = MeshIK(EXAMPLES, FACES, HANDLES)
+    for targets in frames:
+        cold.reset()
+        cold.solve(targets)
+        cold_iterations.append(cold.iterations)
+    assert np.mean(warm_iterations[1:]) < np.mean(cold_iterations[1:])
+
+
+def test_temporal_smoothing_keeps_weights_near_the_previous_frame():
+    jumps = []
+    for smoothing in (0.0, 1.0):
+        solver = MeshIK(EXAMPLES, FACES, HANDLES, space="linear", smoothing=smoothing)
+        solver.solve(EXAMPLES[0][HANDLES])
+        before = solver.weights.copy()
+        solver.solve(EXAMPLES[1][HANDLES])
+        jumps.append(np.abs(solver.weights - before).max())
+    assert jumps[1] < 0.8 * jumps[0]
+
+
+@pytest.mark.parametrize("space", ["linear", "nonlinear"])
+def test_soft_handles_give_way_to_a_noisy_target(space):
+    noisy = EXAMPLES[1][HANDLES].copy()
+    noisy[4] += [0.0, 0.05, 0.0]
+    hard = MeshIK(EXAMPLES, FACES, HANDLES, space=space).solve(noisy)
+    soft_solver = MeshIK(EXAMPLES, FACES, HANDLES, space=space, constraint_weight=1.0)
+    soft = soft_solver.solve(noisy)
+    np.testing.assert_allclose(hard[HANDLES], noisy, atol=1e-9)
+    assert max_error(soft, EXAMPLES[1]) < 0.5 * max_error(hard, EXAMPLES[1])
+    assert max_error(soft_solver.solve(EXAMPLES[1][HANDLES]), EXAMPLES[1]) < 1e-3 * SIZE
+
+
+def test_baselines_hit_the_handles_and_linear_blend_recovers_blendshape_weights():
+    targets = EXAMPLES[1][HANDLES]
+    np.testing.assert_allclose(harmonic_deform(VERTICES, FACES, HANDLES, targets)[HANDLES], targets, atol=1e-9)
+    mix = VERTICES + 0.3 * (EXAMPLES[2] - VERTICES) - 0.2 * (EXAMPLES[3] - VERTICES)
+    blended, weights = linear_blend(EXAMPLES, HANDLES, mix[HANDLES])
+    np.testing.assert_allclose(weights[2:], [0.3, -0.2], atol=1e-4)
+    assert max_error(blended, mix) < 1e-4 * SIZE
+
+
+def test_bad_inputs_raise_input_errors_that_say_what_to_fix():
+    with pytest.raises(InputError, match="example 1 has 479 vertices, example 0 has 480"):
+        MeshIK([VERTICES, VERTICES[:-1]], FACES, HANDLES)
+    with pytest.raises(InputError, match=r"MeshIK handles: vertex ids \[480\] are outside"):
+        MeshIK(EXAMPLES, FACES, [0, 480])
+    with pytest.raises(InputError, match="MeshIK space"):
+        MeshIK(EXAMPLES, FACES, HANDLES, space="quadratic")
+    with pytest.raises(InputError, match="1 triangles have zero area"):
+        MeshIK(EXAMPLES, np.vstack([FACES, [[0, 1, 1]]]), HANDLES)
+    solver = MeshIK(EXAMPLES, FACES, HANDLES, space="linear")
+    with pytest.raises(InputError, match=r"targets: has shape \(12, 3\).*\(13, 3\) positions, or \(13, 2\)"):
+        solver.solve(np.zeros((12, 3)))
+    with pytest.raises(InputError, match="NaN"):
+        solver.solve(np.full((13, 3), np.nan))

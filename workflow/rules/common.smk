@@ -1,0 +1,31 @@
+"""Configuration checks, paths and small input functions shared by the stages."""
+
+from pathlib import Path
+
+from talkmesh.config import validate_config
+
+validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
+
+DEMO = "results/demo"
+HELD_OUT = [f"heldout{number:02d}" for number in range(1, config["demo"]["held_out"] + 1)]
+FILM_CHUNKS = {"corpus": config["demo"]["film_chunks"], **{name: 1 for name in HELD_OUT}}
+
+
+wildcard_constraints:
+    recording="corpus|heldout[0-9]+",
+    held_out="heldout[0-9]+",
+    chunk="[0-9]+",
+
+
+def demo_truth(wildcards):
+    """The truth of a demo recording: the corpus or one held-out sentence."""
+    if wildcards.recording == "corpus":
+        return f"{DEMO}/truth/corpus.npz"
+    return f"{DEMO}/truth/heldout/{wildcards.recording}.npz"
+
+
+def demo_film_chunks(recording):
+    """The rendered chunks of one demo recording, in order; ``recording`` may be a wildcard pattern."""
+    if recording == "corpus":
+        return [f"{DEMO}/film/corpus/{chunk:03d}.mp4" for chunk in range(FILM_CHUNKS["corpus"])]
+    return [f"{DEMO}/film/{recording}/000.mp4"]

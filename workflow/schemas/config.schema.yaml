@@ -1,0 +1,57 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+title: talkmesh configuration
+type: object
+additionalProperties: false
+properties:
+  corpus:
+    type: object
+    additionalProperties: false
+    properties:
+      video: {type: ["string", "null"]}
+      transcript: {type: ["string", "null"]}
+  meshes:
+    type: object
+    additionalProperties: false
+    properties:
+      examples: {type: ["string", "null"]}
+      reference: {type: ["string", "null"]}
+      feature_vertices: {type: ["string", "null"]}
+      simplify_to: {type: ["integer", "null"], minimum: 100}
+  tracking:
+    type: object
+    additionalProperties: false
+    properties:
+      points: {type: ["string", "null"]}
+  utterances:
+    type: object
+    propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [audio]
+      properties:
+        audio: {type: string}
+        transcript: {type: ["string", "null"]}
+  drive:
+    type: object
+    propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required: [video]
+      properties:
+        video: {type: string}
+        points: {type: ["string", "null"]}
+  demo:
+    type: object
+    additionalProperties: false
+    properties:
+      seed: {type: integer, minimum: 0}
+      seconds: {type: number, exclusiveMinimum: 0, maximum: 3600}
+      width: {type: integer, minimum: 64, maximum: 3840, multipleOf: 2}
+      height: {type: integer, minimum: 48, maximum: 2160, multipleOf: 2}
+      held_out: {type: integer, minimum: 1, maximum: 8}
+      rig: {type: ["string", "null"]}
+      supersample: {type: integer, minimum: 1, maximum: 4}
+      film_chunks: {type: integer, minimum: 1, maximum: 256}
+required: [corpus, meshes, tracking, utterances, drive, demo]
