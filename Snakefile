@@ -4,7 +4,10 @@
 """
 
 
-configfile: "config.yaml"
+from pathlib import Path
+
+
+configfile: Path(workflow.basedir) / "config.yaml"
 
 
 include: "workflow/rules/common.smk"

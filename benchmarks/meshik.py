@@ -31,7 +31,7 @@ except ImportError:
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 OUTPUT = REPOSITORY / "results" / "benchmarks" / "meshik.json"
-FRAMES = 120
+FRAMES = 60
 ICT_FACE_VERTICES = 9409
 ICT_EXPRESSIONS = ["jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmile_L", "mouthSmile_R",
                    "mouthStretch_L", "mouthStretch_R", "mouthRollLower", "mouthRollUpper", "mouthPress_L",

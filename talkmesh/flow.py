@@ -53,7 +53,7 @@ def to_gray_u8(image):
     return np.clip(np.asarray(image, dtype=np.float32) * 255.0 + 0.5, 0, 255).astype(np.uint8)
 
 
-def flow_to_reference(reference, frame, method="dis_medium", initial_flow=None):
+def flow_to_reference(reference, frame, method="dis_medium"):
     """Dense flow from the reference image to a frame, on the reference's grid.
 
     Parameters
@@ -62,8 +62,6 @@ def flow_to_reference(reference, frame, method="dis_medium", initial_flow=None):
         Same size. Colour (BGR) images are converted to grayscale.
     method : str
         One of `METHODS`.
-    initial_flow : (H, W, 2) float32, optional
-        A starting estimate (DIS and Farneback only; for example the previous frame's flow).
 
     Returns
     -------
@@ -73,17 +71,10 @@ def flow_to_reference(reference, frame, method="dis_medium", initial_flow=None):
     reference, frame = to_gray_u8(reference), to_gray_u8(frame)
     if reference.shape != frame.shape:
         raise ValueError(f"reference {reference.shape} and frame {frame.shape} differ in size")
-    if initial_flow is not None:
-        initial_flow = np.array(initial_flow, dtype=np.float32, order="C")
-    if method in _DIS_PRESETS:
-        engine = _engine(method)
-        engine.setUseInitialFlow(initial_flow is not None)
-        return engine.calc(reference, frame, initial_flow)
-    if method == "farneback":
-        flags = cv2.OPTFLOW_USE_INITIAL_FLOW if initial_flow is not None else 0
-        return cv2.calcOpticalFlowFarneback(reference, frame, initial_flow, 0.5, 3, 15, 3, 5, 1.2, flags)
-    if method == "deepflow":
+    if method in _DIS_PRESETS or method == "deepflow":
         return _engine(method).calc(reference, frame, None)
+    if method == "farneback":
+        return cv2.calcOpticalFlowFarneback(reference, frame, None, 0.5, 3, 15, 3, 5, 1.2, 0)
     raise ValueError(f"unknown flow method {method!r}; choose one of {', '.join(METHODS)}")
 
 

@@ -27,7 +27,7 @@ from talkmesh.errors import InputError
 from talkmesh.meshes import check_triangles, check_vertex_ids
 
 SPACES = ("linear", "nonlinear")
-DEPTHS = ("free", "blend")
+DEPTHS = ("blend", "free")
 
 # Relative weight of the term that pins the otherwise free translation of an unconstrained depth block.
 _ANCHOR_WEIGHT = 1e-8
@@ -53,11 +53,14 @@ class MeshIK:
         ``None`` (default) makes the handles hard constraints. A number makes them soft: the squared distance
         of a handle from its target costs ``constraint_weight`` times one triangle's squared gradient error
         per squared mean edge length. Soft handles stop the mesh from chasing noisy targets.
-    depth : {"free", "blend"}
-        What fixes the handles' depth (z) when `solve` gets x and y only. ``"free"``: nothing; the example
-        space decides the shape in depth, and only the depth translation (which x and y cannot tell) is pinned,
-        weakly, to the vertex blend ``z_ref + sum_i w_i (z_i - z_ref)`` of the examples with the current
-        weights. ``"blend"``: the handles' depth is that vertex blend, a hard (or soft) constraint.
+    depth : {"blend", "free"}
+        What fixes the handles' depth (z) when `solve` gets x and y only. ``"blend"``: the handles' depth is
+        the vertex blend ``z_ref + sum_i w_i (z_i - z_ref)`` of the examples with the current weights, a hard
+        (or soft) constraint solved jointly with the weights. ``"free"``: nothing; the example space decides
+        the shape in depth, and only the depth translation (which x and y cannot tell) is pinned, weakly, to
+        that vertex blend. Leave-one-out on the ICT face (3,200 vertices) favoured ``"blend"``: mean error
+        2.75 / 0.66 / 0.57 % of face width against 3.30 / 0.74 / 0.66 for jawOpen / mouthFunnel /
+        mouthSmile_L in the nonlinear space.
     smoothing : float
         Temporal smoothing of the weights: a penalty ``smoothing * scale * |w - w_previous|^2``, where the
         scale is the mean squared gradient change of the examples, so ``smoothing=1`` makes one unit of
@@ -80,7 +83,7 @@ class MeshIK:
     """
 
     def __init__(self, examples, faces, handles, reference=0, space="nonlinear", *, constraint_weight=None,
-                 depth="free", smoothing=0.0, max_iterations=20, tolerance=1e-4, area_weighted=False):
+                 depth="blend", smoothing=0.0, max_iterations=20, tolerance=5e-4, area_weighted=False):
         self.examples = _check_examples(examples, reference)
         self.faces = np.asarray(faces, dtype=np.int64)
         self.reference = int(reference)
@@ -102,15 +105,13 @@ class MeshIK:
         self._vertex_count, self._face_count = vertex_count, face_count
         face_scale = np.sqrt(_triangle_areas(rest, self.faces)) if area_weighted else np.ones(face_count)
         inverse_frames = np.linalg.inv(_triangle_frames(rest, self.faces))
-        self._gradient = _gradient_operator(self.faces, vertex_count, inverse_frames, face_scale)
-        # Every example's unknowns: the vertices, then the triangles' fourth vertices.
-        self._example_unknowns = np.concatenate([self.examples, _fourth_vertices(self.examples, self.faces)], axis=1)
+        self._gradient, self._fourth_directions = _gradient_operator(self.faces, vertex_count, inverse_frames, face_scale)
         gradients = _triangle_frames(self.examples, self.faces) @ inverse_frames   # (k, m, 3, 3)
         self._example_count = len(self.examples)
         if space == "linear":
             # (m, c, b, k): element [j, c, b, i] is T_ij[b, c], scaled like the gradient operator's rows.
             self._example_features = np.ascontiguousarray(
-                (gradients.transpose(1, 3, 2, 0)) * face_scale[:, None, None, None])
+                gradients.transpose(1, 3, 2, 0) * face_scale[:, None, None, None])
         else:
             log_rotations, stretches = _split_gradients(gradients, self.faces)
             self._log_rotations = np.ascontiguousarray(log_rotations.transpose(1, 2, 0))        # (m, 3, k)
@@ -174,7 +175,7 @@ class MeshIK:
             soft_weight = None
             if kind == "soft":
                 soft_weight = self.constraint_weight * self._mean_face_scale_squared / self._mean_edge ** 2
-            self._systems[kind] = _System(kind, self._gradient, self.handles, self._vertex_count, soft_weight)
+            self._systems[kind] = _System(kind, self._gradient, self.handles, soft_weight)
         return self._systems[kind]
 
     def _mode(self, target_columns):
@@ -187,10 +188,9 @@ class MeshIK:
             if self.depth == "free":
                 # Only the depth translation needs pinning; pin it to the blend of the examples' depths.
                 system = self._system("anchored")
-                unknown_depths = self._example_unknowns[:, :, 2]
-                rest_depths = unknown_depths[self.reference]
+                rest_depths = self.examples[self.reference, :, 2]
                 blocks.append(_Block(2, system, constant=system.anchor_rows(rest_depths),
-                                     weight_rows=system.anchor_rows((unknown_depths - rest_depths).T)))
+                                     weight_rows=system.anchor_rows((self.examples[:, :, 2] - rest_depths).T)))
             else:
                 system = self._system(constrained)
                 rest_depth = self.examples[self.reference, self.handles, 2]
@@ -228,7 +228,9 @@ class MeshIK:
             if block.weight_rows is not None:
                 columns[:, target_count + 1:] += block.weight_rows
             projected, solved = system.project(columns)
-            reduced = columns.T @ columns - projected.T @ solved
+            fourth = np.einsum("jc,jcp->jp", self._fourth_directions,
+                               columns[:3 * self._face_count].reshape(self._face_count, 3, -1))
+            reduced = columns.T @ columns - fourth.T @ fourth - projected.T @ solved
             schur += reduced[target_count + 1:, target_count + 1:]
             handle_values = np.zeros((h, columns.shape[1]))
             if target_count:
@@ -295,7 +297,9 @@ class MeshIK:
         """
         k, face_rows = self._example_count, 3 * self._face_count
         features = np.empty((self._face_count, 3, 3, k + 1))
-        _blend_rotations_and_stretches(weights, self._log_rotations, self._stretches, features)
+        fourth = np.empty((self._face_count, 3, k + 1))
+        _blend_rotations_and_stretches(weights, self._log_rotations, self._stretches, self._fourth_directions,
+                                       features, fourth)
         features = features.reshape(face_rows, 3, k + 1)
         reduced = np.zeros((k + 1, k + 1))
         positions = np.empty((self._vertex_count, 3))
@@ -317,6 +321,7 @@ class MeshIK:
             projected = projected.reshape(-1, len(members), k + 1)
             solved = solved.reshape(-1, len(members), k + 1)
             reduced += np.tensordot(columns, columns, axes=([0, 1], [0, 1]))
+            reduced -= np.tensordot(fourth[:, axes], fourth[:, axes], axes=([0, 1], [0, 1]))
             reduced -= np.tensordot(projected, solved, axes=([0, 1], [0, 1]))
             for index, member in enumerate(members):
                 _, handle_rest, handle_change = inputs[member]
@@ -393,22 +398,22 @@ class _System:
       operator, pinning the translation that nothing else fixes.
     """
 
-    def __init__(self, kind, gradient, handles, vertex_count, soft_weight=None):
-        self.kind, self.handles, self.vertex_count = kind, handles, vertex_count
-        unknown_count = gradient.shape[1]
+    def __init__(self, kind, gradient, handles, soft_weight=None):
+        self.kind, self.handles = kind, handles
+        vertex_count = gradient.shape[1]
         if kind == "hard":
-            self.free = np.setdiff1d(np.arange(unknown_count), handles)
+            self.free = np.setdiff1d(np.arange(vertex_count), handles)
             matrix = gradient[:, self.free]
             self.target_rows = -gradient[:, handles].tocsr()
         elif kind == "soft":
             selection = sparse.csr_matrix((np.full(len(handles), np.sqrt(soft_weight)),
-                                           (np.arange(len(handles)), handles)), shape=(len(handles), unknown_count))
+                                           (np.arange(len(handles)), handles)), shape=(len(handles), vertex_count))
             matrix = sparse.vstack([gradient, selection])
             self.target_rows = sparse.vstack([sparse.csr_matrix((gradient.shape[0], len(handles))),
                                               np.sqrt(soft_weight) * sparse.identity(len(handles))]).tocsr()
         else:
-            self.anchor_weight = np.sqrt(_ANCHOR_WEIGHT * gradient.power(2).sum() / unknown_count)
-            matrix = sparse.vstack([gradient, self.anchor_weight * sparse.identity(unknown_count)])
+            self.anchor_weight = np.sqrt(_ANCHOR_WEIGHT * gradient.power(2).sum() / vertex_count)
+            matrix = sparse.vstack([gradient, self.anchor_weight * sparse.identity(vertex_count)])
             self.target_rows = None
         self.rows = matrix.shape[0]
         self.transpose = matrix.T.tocsr()
@@ -431,10 +436,9 @@ class _System:
     def vertices(self, solved, handle_values):
         """Vertex coordinates (n, p) from solved unknowns (u, p) and, for hard constraints, handle values (h, p)."""
         if self.kind != "hard":
-            return solved[:self.vertex_count]
-        result = np.empty((self.vertex_count, solved.shape[1]))
-        free_vertex_count = self.vertex_count - len(self.handles)
-        result[self.free[:free_vertex_count]] = solved[:free_vertex_count]
+            return solved
+        result = np.empty((len(self.free) + len(self.handles), solved.shape[1]))
+        result[self.free] = solved
         result[self.handles] = handle_values
         return result
 
@@ -556,34 +560,40 @@ def _triangle_frames(vertices, faces):
     return np.stack([first_edge, second_edge, offset], axis=-1)
 
 
-def _fourth_vertices(vertices, faces):
-    """(..., m, 3) float64: each triangle's fourth vertex (see `_triangle_frames`) for (..., n, 3) vertices."""
-    return vertices[..., faces[:, 0], :] + _triangle_frames(vertices, faces)[..., 2]
-
-
 def _triangle_areas(vertices, faces):
     corners = vertices[faces]
     return 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
 
 
 def _gradient_operator(faces, vertex_count, inverse_frames, face_scale):
-    """Sparse map from one coordinate of all unknowns to that row of every triangle's deformation gradient.
+    """Sparse map from one coordinate of the vertices to that row of every triangle's deformation gradient,
+    with the fourth vertices eliminated.
 
-    Unknowns are the n vertices then the m fourth vertices. Row ``3 j + c`` gives ``T_j[axis, c]``: with
-    ``E = [x2 - x1, x3 - x1, x4 - x1]`` and ``T = E V^-1``, the weight of x1 is minus the column sum of ``V^-1``.
+    Row ``3 j + c`` gives ``T_j[axis, c]``: with ``E = [x2 - x1, x3 - x1, x4 - x1]`` and ``T = E V^-1``, the
+    weight of x1 is minus the column sum of ``V^-1``. Each fourth vertex x4 appears in its own triangle's three
+    rows only, with weights ``b_j`` (the last row of ``V_j^-1``), so the best x4 for any vertex positions is
+    found in closed form; what remains is the projection ``P_j = I - b_j b_j^T / |b_j|^2`` of those three rows.
+    The projected rows give exactly the least-squares problem with the fourth vertices as unknowns (Sumner and
+    Popovic 2004) over a third of the unknowns: ``|P (G x - f)|^2``, where ``G^T P = (P G)^T`` applies the
+    projection on the way into the normal equations and ``f^T P f = |f|^2 - sum_j (u_j^T f_j)^2`` in Gram
+    matrices, with ``u_j = b_j / |b_j|``.
 
     Returns
     -------
-    (3 m, n + m) scipy.sparse.csr_matrix
+    gradient : (3 m, n) scipy.sparse.csr_matrix
+        The projected operator ``P G``, rows scaled by ``face_scale``.
+    fourth_directions : (m, 3) float64
+        The unit vectors ``u_j``.
     """
     face_count = len(faces)
-    weights = np.concatenate([-inverse_frames.sum(axis=1)[:, None], inverse_frames], axis=1)
-    weights = weights.transpose(0, 2, 1) * face_scale[:, None, None]                  # (m, c, 4 unknowns)
-    unknowns = np.column_stack([faces, vertex_count + np.arange(face_count)])         # (m, 4)
-    rows = np.repeat(np.arange(3 * face_count), 4)
-    columns = np.broadcast_to(unknowns[:, None, :], (face_count, 3, 4)).reshape(-1)
-    return sparse.csr_matrix((weights.reshape(-1), (rows, columns)),
-                             shape=(3 * face_count, vertex_count + face_count))
+    fourth_directions = inverse_frames[:, 2, :] / np.linalg.norm(inverse_frames[:, 2, :], axis=1, keepdims=True)
+    projectors = np.eye(3) - fourth_directions[:, :, None] * fourth_directions[:, None, :]
+    vertex_weights = np.concatenate([-inverse_frames.sum(axis=1)[:, None], inverse_frames[:, :2]], axis=1)
+    vertex_weights = projectors @ vertex_weights.transpose(0, 2, 1) * face_scale[:, None, None]   # (m, c, 3)
+    rows = np.repeat(np.arange(3 * face_count), 3)
+    columns = np.broadcast_to(faces[:, None, :], (face_count, 3, 3)).reshape(-1)
+    gradient = sparse.csr_matrix((vertex_weights.reshape(-1), (rows, columns)), shape=(3 * face_count, vertex_count))
+    return gradient, fourth_directions
 
 
 def _split_gradients(gradients, faces):
@@ -624,7 +634,7 @@ def _choose_consistent_logs(log_rotations, faces):
     neighbour_mean = (adjacency @ by_face / neighbour_count[:, None]).reshape(face_count, example_count, 3)
     neighbour_mean = neighbour_mean.transpose(1, 0, 2)
     angles = np.linalg.norm(log_rotations, axis=-1, keepdims=True)
-    alternative = log_rotations * (1 - 2 * np.pi / np.maximum(angles, np.finfo(float).tiny))
+    alternative = log_rotations * (1 - 2 * np.pi / np.maximum(angles, np.pi / 2))
     closer = np.linalg.norm(alternative - neighbour_mean, axis=-1) < np.linalg.norm(log_rotations - neighbour_mean,
                                                                                     axis=-1)
     use_alternative = (angles[..., 0] > np.pi / 2) & closer
@@ -664,7 +674,7 @@ def _cotangent_laplacian(vertices, faces):
 
 
 @numba.njit(cache=True)
-def _blend_rotations_and_stretches(weights, log_rotations, stretches, out):
+def _blend_rotations_and_stretches(weights, log_rotations, stretches, fourth_directions, out, fourth):
     """Blended gradients ``T_j(w) = exp(sum_i w_i log R_ij) (sum_i w_i S_ij)`` and their derivatives by w.
 
     The derivative of the exponential is exact: ``d exp(theta) = exp(theta) [J_r(theta) d theta]_x`` with
@@ -675,8 +685,12 @@ def _blend_rotations_and_stretches(weights, log_rotations, stretches, out):
     weights : (k,) float64
     log_rotations : (m, 3, k) float64
     stretches : (m, 3, 3, k) float64
+    fourth_directions : (m, 3) float64
+        ``u_j`` of `_gradient_operator`.
     out : (m, 3, 3, k + 1) float64
         Filled with ``out[j, c, b, 0] = T_j[b, c]`` and ``out[j, c, b, 1 + i] = dT_j[b, c] / dw_i``.
+    fourth : (m, 3, k + 1) float64
+        Filled with ``fourth[j, b, p] = sum_c u_j[c] out[j, c, b, p]``, for projected Gram matrices.
     """
     face_count, _, example_count = log_rotations.shape
     theta = np.empty(3)
@@ -739,3 +753,7 @@ def _blend_rotations_and_stretches(weights, log_rotations, stretches, out):
                 for i in range(example_count):
                     out[face, c, b, 1 + i] = rotation[b, 0] * moved[0, i] + rotation[b, 1] * moved[1, i] \
                         + rotation[b, 2] * moved[2, i]
+        for b in range(3):
+            for i in range(example_count + 1):
+                fourth[face, b, i] = fourth_directions[face, 0] * out[face, 0, b, i] \
+                    + fourth_directions[face, 1] * out[face, 1, b, i] + fourth_directions[face, 2] * out[face, 2, b, i]

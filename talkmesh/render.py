@@ -224,11 +224,12 @@ def _edge_span(first, last, py, x_origin, y_origin, dx, dy, sign):
 @njit(cache=True, inline="always")
 def _draw_triangle(t, faces, vertices, screen, bounds, row_start, row_stop, depth, face_id, barycentric):
     """Z-test and write the pixels of triangle t whose centres are inside it, within rows [row_start, row_stop)."""
-    height, width = depth.shape
-    r0 = max(row_start, int(np.ceil(bounds[t, 2])))
-    r1 = min(row_stop - 1, int(np.floor(bounds[t, 3])))
-    c0 = max(0, int(np.ceil(bounds[t, 0])))
-    c1 = min(width - 1, int(np.floor(bounds[t, 1])))
+    width = depth.shape[1]
+    # Clamped in floating point first: a vertex close to the camera can project far beyond any integer range.
+    r0 = int(np.ceil(max(bounds[t, 2], row_start)))
+    r1 = int(np.floor(min(bounds[t, 3], row_stop - 1)))
+    c0 = int(np.ceil(max(bounds[t, 0], 0.0)))
+    c1 = int(np.floor(min(bounds[t, 1], width - 1.0)))
     if r0 > r1 or c0 > c1:
         return
     i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
@@ -272,20 +273,25 @@ def _draw_triangle(t, faces, vertices, screen, bounds, row_start, row_stop, dept
                 barycentric[row, col, 2] = w2 * z
 
 
+@njit(cache=True)
+def _draw_band(row_start, row_stop, faces, vertices, screen, bounds, depth, face_id, barycentric):
+    """Draw every triangle, in index order, into the image rows [row_start, row_stop)."""
+    for t in range(faces.shape[0]):
+        # NaN bounds (skipped triangles) fail both comparisons.
+        if bounds[t, 3] >= row_start and bounds[t, 2] <= row_stop - 1:
+            _draw_triangle(t, faces, vertices, screen, bounds, row_start, row_stop, depth, face_id, barycentric)
+
+
 @njit(cache=True, parallel=True)
 def _rasterize_kernel(vertices, faces, K, cull_backfaces, depth, face_id, barycentric):
-    """Fill the G-buffer arrays; each parallel band of rows draws every triangle in index order."""
+    """Fill the G-buffer arrays, one band of rows per parallel work item (each pixel has one writer)."""
     screen = _project_points(vertices, K)
     bounds = _triangle_bounds(vertices, faces, screen, cull_backfaces)
     height = depth.shape[0]
-    band_count = (height + _BAND_ROWS - 1) // _BAND_ROWS
-    for band in prange(band_count):
+    for band in prange((height + _BAND_ROWS - 1) // _BAND_ROWS):
         row_start = band * _BAND_ROWS
-        row_stop = min(height, row_start + _BAND_ROWS)
-        for t in range(faces.shape[0]):
-            # NaN bounds (skipped triangles) fail both comparisons.
-            if bounds[t, 3] >= row_start and bounds[t, 2] <= row_stop - 1:
-                _draw_triangle(t, faces, vertices, screen, bounds, row_start, row_stop, depth, face_id, barycentric)
+        _draw_band(row_start, min(height, row_start + _BAND_ROWS), faces, vertices, screen, bounds, depth, face_id,
+                   barycentric)
 
 
 def rasterize(camera, vertices_camera, faces, supersample=1, cull_backfaces=False):
@@ -429,32 +435,39 @@ def _shade_sample(t, weights, vertices, faces, uv, normals, material_ids, textur
     return blue * light_b + shine_b, green * light_g + shine_g, red * light_r + shine_r
 
 
+@njit(cache=True)
+def _shade_row(row, face_id, barycentric, vertices, faces, uv, normals, material_ids, textures, light_directions,
+               light_colours, ambient, specular, shininess, background, factor, image):
+    """Shade the sub-pixels of image row `row` and write each pixel's factor x factor block mean, rounded."""
+    sample_share = 1.0 / (factor * factor)
+    for col in range(image.shape[1]):
+        blue, green, red = 0.0, 0.0, 0.0
+        for sub_row in range(row * factor, row * factor + factor):
+            for sub_col in range(col * factor, col * factor + factor):
+                t = face_id[sub_row, sub_col]
+                if t < 0:
+                    blue += background[row, col, 0]
+                    green += background[row, col, 1]
+                    red += background[row, col, 2]
+                else:
+                    b, g, r = _shade_sample(t, barycentric[sub_row, sub_col], vertices, faces, uv, normals,
+                                            material_ids, textures, light_directions, light_colours, ambient,
+                                            specular, shininess)
+                    blue += b
+                    green += g
+                    red += r
+        image[row, col, 0] = _to_byte(blue * sample_share)
+        image[row, col, 1] = _to_byte(green * sample_share)
+        image[row, col, 2] = _to_byte(red * sample_share)
+
+
 @njit(cache=True, parallel=True)
 def _shade_kernel(face_id, barycentric, vertices, faces, uv, normals, material_ids, textures, light_directions,
                   light_colours, ambient, specular, shininess, background, factor, image):
-    """Shade every sub-pixel and write the factor x factor block mean of each pixel, rounded, to image."""
-    height, width = image.shape[0], image.shape[1]
-    sample_share = 1.0 / (factor * factor)
-    for row in prange(height):
-        for col in range(width):
-            blue, green, red = 0.0, 0.0, 0.0
-            for sub_row in range(row * factor, row * factor + factor):
-                for sub_col in range(col * factor, col * factor + factor):
-                    t = face_id[sub_row, sub_col]
-                    if t < 0:
-                        blue += background[row, col, 0]
-                        green += background[row, col, 1]
-                        red += background[row, col, 2]
-                    else:
-                        b, g, r = _shade_sample(t, barycentric[sub_row, sub_col], vertices, faces, uv, normals,
-                                                material_ids, textures, light_directions, light_colours, ambient,
-                                                specular, shininess)
-                        blue += b
-                        green += g
-                        red += r
-            image[row, col, 0] = _to_byte(blue * sample_share)
-            image[row, col, 1] = _to_byte(green * sample_share)
-            image[row, col, 2] = _to_byte(red * sample_share)
+    """Shade the G-buffer into image, one row per parallel work item."""
+    for row in prange(image.shape[0]):
+        _shade_row(row, face_id, barycentric, vertices, faces, uv, normals, material_ids, textures, light_directions,
+                   light_colours, ambient, specular, shininess, background, factor, image)
 
 
 @njit(cache=True)
@@ -485,7 +498,8 @@ def shade(gbuffer, vertices_camera, faces, uv, normals, material_ids, textures, 
     material_ids : (m,) int
         Index into ``textures`` per triangle.
     textures : sequence of (Ht, Wt, 3) float32
-        BGR albedo in [0, 1], one per material; sizes may differ.
+        BGR albedo in [0, 1], one per material; sizes may differ. Each new number of materials compiles the
+        shading kernel once more (a few seconds; then cached on disk).
     lights : sequence of DirectionalLight
     ambient : float or (3,) float
         BGR ambient light.
@@ -520,6 +534,8 @@ def shade(gbuffer, vertices_camera, faces, uv, normals, material_ids, textures, 
     ambient = np.broadcast_to(np.asarray(ambient, dtype=np.float64), (3,)).copy()
     specular = np.broadcast_to(np.asarray(specular, dtype=np.float64), (len(textures),)).copy()
     shininess = np.broadcast_to(np.asarray(shininess, dtype=np.float64), (len(textures),)).copy()
+    if (shininess < 0).any() or not np.isfinite(shininess).all():
+        raise InputError("shade(shininess=...)", f"is {shininess}", "give finite Blinn-Phong exponents >= 0")
     background = np.asarray(background, dtype=np.float32)
     if background.shape == (3,):
         background = np.broadcast_to(background, (height, width, 3))

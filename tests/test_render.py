@@ -299,8 +299,10 @@ def test_vertex_normals_of_a_sphere_point_outward_and_toward_the_camera_on_front
     np.testing.assert_allclose(corner, [0.5 ** 0.5, 0, 0.5 ** 0.5])  # equal areas, equal weights
 
 
-def test_bad_material_ids_raise_input_error():
+def test_bad_materials_raise_input_error():
     camera = pixel_camera(4, 4)
     vertices = on_screen([[0, 0], [0, 3], [3, 0]])
     with pytest.raises(InputError, match="textures"):
         render(camera, vertices, [[0, 1, 2]], np.zeros((3, 2)), [1], [WHITE])
+    with pytest.raises(InputError, match="shininess"):
+        render(camera, vertices, [[0, 1, 2]], np.zeros((3, 2)), [0], [WHITE], shininess=-1.0)

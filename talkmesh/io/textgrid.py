@@ -176,8 +176,8 @@ def read_textgrid(path):
         tier_line = tokens.line()
         tier_class = tokens.string("the tier class")
         name = tokens.string("the tier name")
-        tier_start_s = tokens.time("the tier start time")
-        tier_end_s = tokens.time("the tier end time")
+        tokens.time("the tier start time")
+        tokens.time("the tier end time")
         if tier_class == "IntervalTier":
             intervals = []
             for _ in range(tokens.count("the number of intervals")):
@@ -186,7 +186,7 @@ def read_textgrid(path):
                 end_s = tokens.time("an interval end time")
                 label = tokens.string("an interval label")
                 intervals.append((line, start_s, end_s, label))
-            tiers.setdefault(name.lower(), (tier_line, tier_start_s, tier_end_s, intervals))
+            tiers.setdefault(name.lower(), intervals)
         elif tier_class == "TextTier":
             for _ in range(tokens.count("the number of points")):
                 tokens.time("a point time")
@@ -205,9 +205,8 @@ def read_textgrid(path):
     return Alignment(words=segments["words"], phones=phones, duration_s=grid_end_s)
 
 
-def _validate_tier(path, tier_name, tier, grid_start_s, grid_end_s):
-    """Check a tier's intervals and return its non-silent ones as segments."""
-    _, _, _, intervals = tier
+def _validate_tier(path, tier_name, intervals, grid_start_s, grid_end_s):
+    """Check a tier's ``(line, start_s, end_s, label)`` intervals; return the non-silent ones as segments."""
     segments = []
     previous_end_s = grid_start_s
     for line, start_s, end_s, label in intervals:

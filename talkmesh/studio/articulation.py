@@ -115,6 +115,9 @@ def _seal_bilabials(weights, phones, times, index):
             seal = np.maximum(seal, np.clip(1.5 - 1.5 * np.abs(times - middle) / max(half, 1e-3), 0, 1))
     jaw, close = index["jawOpen"], index["mouthClose"]
     weights[:, close] = np.maximum(weights[:, close], seal * weights[:, jaw])
+    for name in ("mouthPress_L", "mouthPress_R"):  # pressing closes the last millimetre between the lips
+        if name in index:
+            weights[:, index[name]] = np.maximum(weights[:, index[name]], seal)
     return weights
 
 

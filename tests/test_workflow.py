@@ -1,0 +1,70 @@
+"""CI's smoke run: the workflow on the tiny preset, checked file by file against the demo truth."""
+import json
+import subprocess
+
+import numpy as np
+import pytest
+
+from talkmesh.io.ply import read_ply
+from talkmesh.io.video import VideoReader, probe
+
+
+@pytest.fixture(scope="module")
+def tiny_run(repo_root, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tiny")
+    command = ["snakemake", "all", "-s", str(repo_root / "Snakefile"), "--directory", str(folder), "--cores", "2",
+               "--configfile", str(repo_root / "tests/config/tiny.yaml")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return folder / "results"
+
+
+def test_demo_rig_is_written_as_example_meshes(tiny_run):
+    rig = tiny_run / "demo/rig"
+    neutral, faces = read_ply(rig / "neutral.ply")
+    expressions = sorted(path.stem for path in rig.glob("*.ply") if path.stem != "neutral")
+    assert len(expressions) >= 20 and "jawOpen" in expressions
+    for name in ("jawOpen", "eyeBlink_L"):
+        vertices, shape_faces = read_ply(rig / f"{name}.ply")
+        assert vertices.shape == neutral.shape and np.array_equal(shape_faces, faces)
+    features = json.loads((rig / "feature_vertices.json").read_text())
+    assert len(features["vertices"]) == 48 and max(features["vertices"]) < len(neutral)
+    assert set(json.loads((rig / "regions.json").read_text())) == {"lips", "left_eye", "right_eye", "mouth", "face"}
+
+
+def test_corpus_video_matches_its_truth_and_audio(tiny_run):
+    demo = tiny_run / "demo"
+    with np.load(demo / "truth/corpus.npz") as truth:
+        frame_count, fps = len(truth["weights"]), float(truth["fps"])
+        assert truth["vertices"].shape[0] == truth["points"].shape[0] == truth["homography"].shape[0] == frame_count
+        first_points = truth["points"][0]
+    reader = VideoReader(demo / "corpus.mp4")
+    assert reader.frame_count == frame_count
+    assert reader.size == (320, 240)
+    assert abs(reader.fps - 30000 / 1001) < 1e-6 and abs(fps - 30000 / 1001) < 1e-9
+    info = probe(demo / "corpus.mp4")
+    assert info["video"]["codec"] == "h264" and info["audio"]["codec"] == "aac"
+    assert abs(info["video"]["duration_s"] - info["audio"]["duration_s"]) < 1 / fps
+    assert 8 <= frame_count / fps <= 14  # the preset asks for about 10 s
+    clicks = json.loads((demo / "points.json").read_text())
+    assert np.abs(np.array(clicks["points"]) - first_points).max() < 1e-3
+    assert len((demo / "corpus.txt").read_text().strip().splitlines()) >= 2
+    assert (demo / "contact_sheet.png").stat().st_size > 10_000
+
+
+def test_held_out_sentences_are_not_in_the_corpus(tiny_run):
+    demo = tiny_run / "demo"
+    corpus = set((demo / "corpus.txt").read_text().splitlines())
+    held_out = sorted((demo / "heldout").iterdir())
+    assert len(held_out) == 3
+    for folder in held_out:
+        assert folder.joinpath("transcript.txt").read_text().strip() not in corpus
+        info = probe(folder / "video.mp4")
+        assert abs(info["video"]["duration_s"] - info["audio"]["duration_s"]) < 1 / 29.97
+        with np.load(demo / "truth/heldout" / f"{folder.name}.npz") as truth:
+            assert len(truth["weights"]) == VideoReader(folder / "video.mp4").frame_count
+
+
+def test_no_chunk_or_scratch_file_is_left_behind(tiny_run):
+    leftovers = [path for path in tiny_run.rglob("*") if (path.name.startswith(".") and path.name != ".snakemake_timestamp") or "film" in path.parts]
+    assert [path for path in leftovers if path.is_file()] == []

@@ -1,0 +1,8 @@
+# Conda environment matching pyproject.toml, for clusters that deploy software with --sdm conda.
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - pip:
+      - -e ../..
