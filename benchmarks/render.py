@@ -1,16 +1,13 @@
 """Renderer speed: a textured, face-sized 6,000-vertex sphere at 640x480 under small head motion.
 
-Renders ``--frames`` frames at supersample 1 and 2, times normals, rasterization and shading per frame, measures
-the first-call (JIT) time both with a cold numba cache (in a subprocess) and with this process's cache, and
-writes everything with machine information to ``--output``.
+Renders ``frames`` frames at supersample 1 and 2, with all numba threads and with one, and times normals,
+rasterization and shading per frame (wall and CPU time). Also measures the first-call (JIT) time with a cold
+numba cache (in a subprocess) and with this process's cache. Writes results/benchmarks/render.json.
 
-Usage, from the repository root with talkmesh importable (installed, or ``PYTHONPATH=.``):
-``python benchmarks/render.py [--frames 100] [--output results/benchmarks/render.json]``
+Run from the repository root: ``python -m benchmarks.render [--frames 100]`` or ``python -m benchmarks.run render``.
 """
 import argparse
-import json
 import os
-import platform
 import resource
 import subprocess
 import sys
@@ -21,6 +18,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from benchmarks.common import write_result
 from talkmesh.render import Camera, rasterize, shade, vertex_normals
 
 WIDTH, HEIGHT = 640, 480
@@ -83,86 +81,70 @@ def first_call_s():
 def cold_compile_s():
     """First-call seconds in a fresh interpreter with an empty numba cache."""
     with tempfile.TemporaryDirectory() as cache_dir:
-        result = subprocess.run([sys.executable, __file__, "--first-call-only"], check=True, capture_output=True,
-                                text=True, env={**os.environ, "NUMBA_CACHE_DIR": cache_dir,
-                                                "PYTHONPATH": os.pathsep.join(sys.path)})
+        result = subprocess.run([sys.executable, "-m", "benchmarks.render", "--first-call-only"], check=True,
+                                capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1],
+                                env={**os.environ, "NUMBA_CACHE_DIR": cache_dir,
+                                     "PYTHONPATH": os.pathsep.join(sys.path)})
     return float(result.stdout.strip())
 
 
-def time_frames(frame_count, supersample):
+def time_frames(frame_count, supersample, threads):
+    """Wall and CPU time per frame with the given number of numba threads."""
     camera = Camera.default(WIDTH, HEIGHT)
     vertices, faces, uv, textures, material_ids = scene()
-    render_frame(camera, vertices, faces, uv, textures, material_ids, 0, frame_count, supersample)  # warm up
-    stages = []
-    start = time.perf_counter()
-    for frame in range(frame_count):
-        _, stage_s = render_frame(camera, vertices, faces, uv, textures, material_ids, frame, frame_count,
-                                  supersample)
-        stages.append(stage_s)
-    total_s = time.perf_counter() - start
+    all_threads = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        render_frame(camera, vertices, faces, uv, textures, material_ids, 0, frame_count, supersample)  # warm up
+        stages = []
+        start, start_cpu = time.perf_counter(), time.process_time()
+        for frame in range(frame_count):
+            _, stage_s = render_frame(camera, vertices, faces, uv, textures, material_ids, frame, frame_count,
+                                      supersample)
+            stages.append(stage_s)
+        total_s, total_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
+    finally:
+        numba.set_num_threads(all_threads)
     normals_ms, raster_ms, shade_ms = 1000 * np.mean(stages, axis=0)
     return {
         "supersample": supersample,
+        "threads": threads,
         "frames": frame_count,
-        "frames_per_s": frame_count / total_s,
-        "mean_frame_ms": 1000 * total_s / frame_count,
-        "normals_ms": normals_ms,
-        "rasterize_ms": raster_ms,
-        "shade_ms": shade_ms,
+        "frames_per_s": round(frame_count / total_s, 1),
+        "mean_frame_ms": round(1000 * total_s / frame_count, 1),
+        "cpu_ms_per_frame": round(1000 * total_cpu_s / frame_count, 1),
+        "normals_ms": round(normals_ms, 1),
+        "rasterize_ms": round(raster_ms, 1),
+        "shade_ms": round(shade_ms, 1),
     }
 
 
-def machine_info():
-    with open("/proc/meminfo") as meminfo:
-        total_kb = int(next(line for line in meminfo if line.startswith("MemTotal")).split()[1])
-    cpu_model = platform.processor()
-    with open("/proc/cpuinfo") as cpuinfo:
-        cpu_model = next((line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name")),
-                         cpu_model)
-    return {
-        "cpu": cpu_model,
-        "cores": len(os.sched_getaffinity(0)),
-        "memory_gb": round(total_kb / 2 ** 20, 1),
-        "load_average_1min_at_start": os.getloadavg()[0],  # other jobs on the machine slow the figures down
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "numba_threads": numba.get_num_threads(),
-    }
-
-
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=100)
-    parser.add_argument("--output", type=Path, default=Path("results/benchmarks/render.json"))
-    parser.add_argument("--first-call-only", action="store_true", help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.first_call_only:
-        print(first_call_s())
-        return
-    machine = machine_info()
+def main(frames=100):
+    """Time the renderer and write results/benchmarks/render.json."""
     vertices, faces, _, _, _ = scene()
     rotation, translation = head_pose(0, 1)
     covered = rasterize(Camera.default(WIDTH, HEIGHT), vertices @ rotation.T + translation, faces).face_id >= 0
-    report = {
-        "machine": machine,
+    figures = {
+        "numba_threads": numba.get_num_threads(),
         "mesh": {"vertices": len(vertices), "triangles": len(faces), "image": [WIDTH, HEIGHT],
-                 "image_fraction_covered": float(covered.mean())},
-        "first_call_cold_cache_s": cold_compile_s(),
-        "first_call_warm_cache_s": first_call_s(),
-        "runs": [time_frames(args.frames, supersample) for supersample in (1, 2)],
+                 "image_fraction_covered": round(float(covered.mean()), 3)},
+        "first_call_cold_cache_s": round(cold_compile_s(), 2),
+        "first_call_warm_cache_s": round(first_call_s(), 2),
+        # Single-thread CPU time per frame is the figure least disturbed by other jobs on a shared machine.
+        "runs": [time_frames(frames, supersample, threads)
+                 for supersample in (1, 2) for threads in (numba.get_num_threads(), 1)],
     }
-    report["machine"]["numba_threading_layer"] = numba.threading_layer()
-    report["peak_memory_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(report, indent=2) + "\n")
-    for run in report["runs"]:
-        print(f"supersample {run['supersample']}: {run['frames_per_s']:.1f} frames/s "
-              f"(normals {run['normals_ms']:.1f} ms, rasterize {run['rasterize_ms']:.1f} ms, "
-              f"shade {run['shade_ms']:.1f} ms per frame)")
-    print(f"first call: {report['first_call_cold_cache_s']:.1f} s cold cache, "
-          f"{report['first_call_warm_cache_s']:.1f} s warm cache; written to {args.output}")
+    figures["numba_threading_layer"] = numba.threading_layer()
+    figures["peak_memory_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    return write_result("render", figures)
 
 
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=100)
+    parser.add_argument("--first-call-only", action="store_true", help=argparse.SUPPRESS)
+    arguments = parser.parse_args()
+    if arguments.first_call_only:
+        print(first_call_s())
+    else:
+        main(arguments.frames)

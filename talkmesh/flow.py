@@ -68,7 +68,8 @@ def flow_to_reference(reference, frame, method="dis_medium"):
     (H, W, 2) float32
         ``C`` with ``reference(p) ≈ frame(p + C(p))``.
     """
-    reference, frame = to_gray_u8(reference), to_gray_u8(frame)
+    # Contiguous copies when needed: the OpenCV flow methods reject strided views such as crops.
+    reference, frame = np.ascontiguousarray(to_gray_u8(reference)), np.ascontiguousarray(to_gray_u8(frame))
     if reference.shape != frame.shape:
         raise ValueError(f"reference {reference.shape} and frame {frame.shape} differ in size")
     if method in _DIS_PRESETS or method == "deepflow":

@@ -11,8 +11,10 @@ over the blend weights too:
   are blended through their logarithms, stretches linearly, so large rotations (a jaw hinge) do not shrink.
 
 The handles are hard constraints (or soft, with ``constraint_weight``), so the system matrix
-``A = G_u^T G_u`` of the free coordinates never changes: it is factored once (sparse Cholesky) and every
-Gauss-Newton iteration costs k + 1 back-substitutions per coordinate and a small k x k Schur system.
+``A = G_u^T G_u`` of the free coordinates never changes: it is factored once (sparse Cholesky, cholespy) and
+every Gauss-Newton iteration costs k + 1 back-substitutions per coordinate and a small k x k Schur system.
+The triangles' fourth vertices are eliminated in closed form (see `_gradient_operator`), so the factored
+system has one unknown per free vertex instead of one per vertex and triangle.
 """
 from dataclasses import dataclass
 
@@ -305,8 +307,9 @@ class MeshIK:
         positions = np.empty((self._vertex_count, 3))
         displacement = np.empty((self._vertex_count, 3, k))
         for system, members in mode.groups:
-            axes = [mode.blocks[member].axis for member in members]
-            if system.rows == face_rows and axes == [0, 1, 2]:
+            # Blocks of one system are consecutive axes, so a slice selects them without copying.
+            axes = slice(mode.blocks[members[0]].axis, mode.blocks[members[-1]].axis + 1)
+            if system.rows == face_rows and len(members) == 3:
                 columns = features
             else:
                 columns = np.zeros((system.rows, len(members), k + 1))

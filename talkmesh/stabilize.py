@@ -89,7 +89,9 @@ def fit_homography(src, dst, weights=None, robust=None, max_iterations=20):
         if robust is None:
             break
         residual_px = np.linalg.norm(_project(parameters, src_n) - dst_n, axis=1) / dst_scale
-        weights_now = base_weights * _robust_weights(residual_px, robust, base_weights)
+        previous, weights_now = weights_now, base_weights * _robust_weights(residual_px, robust, base_weights)
+        if np.abs(weights_now - previous).max() < 1e-2 * base_weights.max():
+            break
     homography_n = np.append(parameters, 1.0).reshape(3, 3)
     homography = np.linalg.solve(dst_normalizer, homography_n @ src_normalizer)
     return homography / homography[2, 2]
@@ -158,7 +160,8 @@ def _levenberg_marquardt(src, dst, weights, parameters, max_iterations):
                 return parameters
         parameters, improvement = parameters + step, cost - candidate_cost
         cost, damping = candidate_cost, max(damping / 10.0, 1e-9)
-        if improvement <= 1e-12 * max(cost, 1e-300) or np.abs(step).max() < 1e-12:
+        # 1e-10 in normalized units is about 1e-8 px: far below what flow correspondences resolve.
+        if improvement <= 1e-9 * max(cost, 1e-300) or np.abs(step).max() < 1e-10:
             break
     return parameters
 

@@ -1,0 +1,26 @@
+"""Run named benchmarks: `python -m benchmarks.run studio meshik ...` (no names: all of them).
+
+Each benchmark is a module of this folder with a ``main()`` that prints its figures and writes
+results/benchmarks/<name>.json.
+"""
+import importlib
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def available():
+    return sorted(path.stem for path in HERE.glob("*.py") if path.stem not in ("__init__", "run", "common"))
+
+
+def main(names):
+    for name in names or available():
+        module = importlib.import_module(f"benchmarks.{name}")
+        if not hasattr(module, "main"):
+            raise SystemExit(f"benchmarks/{name}.py has no main(); run it as a script instead")
+        module.main()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
