@@ -84,7 +84,7 @@ def fit_homography(src, dst, weights=None, robust=None, max_iterations=20):
     dst_scale = dst_normalizer[0, 0]  # normalized units per pixel in dst
     parameters = _weighted_dlt(src_n, dst_n, base_weights)
     weights_now = base_weights
-    for _ in range(5 if robust else 1):
+    for _ in range(3 if robust else 1):
         parameters = _levenberg_marquardt(src_n, dst_n, weights_now, parameters, max_iterations)
         if robust is None:
             break

@@ -29,3 +29,8 @@ def demo_film_chunks(recording):
     if recording == "corpus":
         return [f"{DEMO}/film/corpus/{chunk:03d}.mp4" for chunk in range(FILM_CHUNKS["corpus"])]
     return [f"{DEMO}/film/{recording}/000.mp4"]
+
+
+def film_chunk_count(wildcards):
+    """How many chunks a recording is rendered in."""
+    return FILM_CHUNKS[wildcards.recording]

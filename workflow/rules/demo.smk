@@ -7,6 +7,8 @@ rule demo_rig:
         directory(f"{DEMO}/rig"),
     params:
         seed=config["demo"]["seed"],
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_rig.log",
     benchmark:
@@ -30,13 +32,15 @@ rule demo_record_corpus:
         seconds=config["demo"]["seconds"],
         held_out=config["demo"]["held_out"],
         size=(config["demo"]["width"], config["demo"]["height"]),
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_record_corpus.log",
     benchmark:
         "results/benchmarks/demo_record_corpus.tsv"
     threads: 1
     resources:
-        mem_mb=lambda wildcards: 1500 + int(60 * config["demo"]["seconds"]),
+        mem_mb=1500 + int(60 * config["demo"]["seconds"]),
     script:
         "../scripts/demo_record.py"
 
@@ -51,6 +55,8 @@ rule demo_record_held_out:
         seed=config["demo"]["seed"],
         held_out=config["demo"]["held_out"],
         size=(config["demo"]["width"], config["demo"]["height"]),
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_record_held_out/{held_out}.log",
     benchmark:
@@ -72,7 +78,9 @@ rule demo_film_chunk:
         seed=config["demo"]["seed"],
         size=(config["demo"]["width"], config["demo"]["height"]),
         supersample=config["demo"]["supersample"],
-        chunks=lambda wildcards: FILM_CHUNKS[wildcards.recording],
+        chunks=film_chunk_count,
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_film/{recording}_{chunk}.log",
     benchmark:
@@ -91,6 +99,8 @@ rule demo_corpus_video:
         audio=f"{DEMO}/corpus.wav",
     output:
         f"{DEMO}/corpus.mp4",
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_corpus_video.log",
     benchmark:
@@ -109,6 +119,8 @@ rule demo_held_out_video:
         audio=f"{DEMO}/heldout/{{held_out}}/audio.wav",
     output:
         f"{DEMO}/heldout/{{held_out}}/video.mp4",
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_held_out_video/{held_out}.log",
     benchmark:
@@ -127,6 +139,8 @@ rule demo_contact_sheet:
         truth=f"{DEMO}/truth/corpus.npz",
     output:
         f"{DEMO}/contact_sheet.png",
+    conda:
+        "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_contact_sheet.log",
     threads: 1
