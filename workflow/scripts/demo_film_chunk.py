@@ -1,4 +1,6 @@
 """Snakemake adapter for the demo_film_chunk rule."""
+import numba
+
 from talkmesh.io.video import VideoWriter
 from talkmesh.progress import Progress, to_log
 from talkmesh.studio import demo
@@ -7,6 +9,7 @@ from talkmesh.studio.performance import FPS, studio_camera
 from talkmesh.studio.rig import build_rig
 
 with to_log(snakemake.log[0]):
+    numba.set_num_threads(snakemake.threads)  # parallel chunks share the cores: no oversubscription
     params = snakemake.params
     performance = demo.load_performance(snakemake.input.truth)
     start, stop = demo.chunk_range(len(performance["weights"]), int(snakemake.wildcards.chunk), params.chunks)
