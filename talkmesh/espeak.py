@@ -239,7 +239,38 @@ def synthesize(text, voice="en-us", rate_wpm=None, pitch=None):
     audio = (pcm.astype(np.float32) / 32768.0)
     phonemes, owners = _phoneme_intervals(events, len(pcm))
     words = _word_intervals(text, events, phonemes, owners, voice)
+    phonemes, words = _stops_start_at_closure(phonemes, words, audio)
     return Utterance(audio=audio, sample_rate=SAMPLE_RATE, phonemes=phonemes, words=words)
+
+
+STOP_PHONES = {"P", "B", "T", "D", "K", "G", "CH", "JH"}
+MAX_CLOSURE_S = 0.15  # stop closures are shorter than this
+
+
+def _stops_start_at_closure(phonemes, words, audio):
+    """Move each stop's start (and the end of what comes before) back over the silence of its closure.
+
+    espeak-ng renders the closure of a stop as digital silence and times the stop from its burst, giving
+    the closure to the phoneme before. Phonetic labelling (TIMIT, the corpora pocketsphinx was trained on)
+    counts the closure as part of the stop, and so do the lips: they are shut during a /p/'s closure.
+    """
+    moves = {}
+    for (_, previous_end, _), (start, _, mnemonic) in zip(phonemes, phonemes[1:]):
+        if to_arpabet(mnemonic).split()[:1] and to_arpabet(mnemonic).split()[0] in STOP_PHONES:
+            burst = round(start * SAMPLE_RATE)
+            window = audio[max(0, burst - round(MAX_CLOSURE_S * SAMPLE_RATE)):burst]
+            quiet = np.abs(window[::-1]) < 1e-4
+            closure = len(quiet) if quiet.all() else int(np.argmin(quiet))
+            if 0.005 * SAMPLE_RATE <= closure < len(quiet):
+                moves[start] = start - closure / SAMPLE_RATE
+    if not moves:
+        return phonemes, words
+
+    def moved(intervals):
+        shifted = [(moves.get(start, start), moves.get(end, end), label) for start, end, label in intervals]
+        return [(start, max(end, start), label) for start, end, label in shifted]
+
+    return moved(phonemes), moved(words)
 
 
 def _phoneme_intervals(events, n_samples):

@@ -3,7 +3,8 @@
 Convention (``reference/algorithms.md`` section 1): a flow ``C`` from the reference to a frame lives on the
 reference's pixel grid, ``reference(p) ≈ frame(p + C(p))``; ``C[..., 0]`` is x, ``C[..., 1]`` is y, in pixels.
 
-Methods, measured at 320x240 on 2 cores (``benchmarks/stabilize_flow.py``; EPE on a known smooth warp):
+Methods at 320x240 on 2 cores, unloaded (``reference/stack-notes.md`` section 4; endpoint error on a known
+smooth warp; ``benchmarks/stabilize_flow.py`` re-measures them):
 
 ========== ======== ============ ===========================================================
 method      ms/frame EPE px       call

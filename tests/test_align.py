@@ -33,15 +33,6 @@ SENTENCES = [
     "It snowed, rained, and hailed the same morning.", "Read verse out loud for pleasure.",
 ]
 
-STOPS = {"P", "B", "T", "D", "K", "G", "CH", "JH"}
-
-# espeak-ng renders the closure of a voiceless stop as digital silence and times the stop from its
-# burst, giving the closure to the phone before. Phonetic labelling (TIMIT, and the corpora the
-# pocketsphinx model was trained on) counts the closure as part of the stop, so the truth moves a
-# stop's start back to its closure onset. Closures are shorter than this:
-MAX_CLOSURE_S = 0.15
-
-
 def speak(sentences, pause_s=0.4):
     """espeak-ng speech of sentences separated by pauses, and its timing.
 
@@ -49,7 +40,7 @@ def speak(sentences, pause_s=0.4):
     -------
     audio : (n,) float32 at 22050 Hz
     truth : Alignment
-        espeak's word and ARPAbet phone timing, voiceless stops starting at their closure. Words
+        espeak's word and ARPAbet phone timing (stops start at their closure, see talkmesh.espeak). Words
         espeak speaks as one (``"of a"``) stay one segment, which no aligned word matches.
     """
     from talkmesh import espeak
@@ -66,25 +57,7 @@ def speak(sentences, pause_s=0.4):
         offset_s += (len(utterance.audio) + len(pause)) / utterance.sample_rate
     audio = np.concatenate(pieces)
     truth = Alignment(words=words, phones=phones, duration_s=len(audio) / espeak.SAMPLE_RATE)
-    return audio, _stops_start_at_closure(truth, audio, espeak.SAMPLE_RATE)
-
-
-def _stops_start_at_closure(truth, audio, rate):
-    """Move each stop's start (and the end of what precedes it) back over the silence of its closure."""
-    moves = {}
-    for previous, phone in zip(truth.phones, truth.phones[1:]):
-        if phone.label in STOPS and abs(previous.end_s - phone.start_s) < 1e-9:
-            burst = round(phone.start_s * rate)
-            quiet = np.abs(audio[max(0, burst - round(MAX_CLOSURE_S * rate)):burst])[::-1] < 1e-4
-            closure_samples = len(quiet) if quiet.all() else int(np.argmin(quiet))
-            if 0.005 * rate <= closure_samples < len(quiet):
-                moves[phone.start_s] = max(previous.start_s, phone.start_s - closure_samples / rate)
-
-    def moved(segments):
-        return [Segment(moves.get(segment.start_s, segment.start_s), moves.get(segment.end_s, segment.end_s),
-                        segment.label) for segment in segments]
-
-    return Alignment(words=moved(truth.words), phones=moved(truth.phones), duration_s=truth.duration_s)
+    return audio, truth
 
 
 def write_audio(path, audio, rate=22050, channels=1):
