@@ -12,10 +12,14 @@ configfile: Path(workflow.basedir) / "config.yaml"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/demo.smk"
+include: "workflow/rules/corpus.smk"
+include: "workflow/rules/metrics.smk"
 
 
 rule all:
     """Everything: the demo studio and, on it, every stage of the workflow."""
     input:
         rules.demo.input,
+        "results/metrics/align.json",
+        expand("results/speech/{utt}/alignment.TextGrid", utt=UTTERANCES),
     default_target: True

@@ -17,6 +17,17 @@ tracking:
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}
 
+stabilize:
+  size: [320, 240]     # analysis size (width, height) of stabilization, flow and the MMM
+  mask: null           # null: found from the face and eye cascades; or a face box [x0, y0, x1, y1] in analysis pixels
+  method: dis_medium   # DIS flow preset for the correspondences: dis_medium or dis_fast
+  robust: huber        # M-estimator of the homography fit: huber, tukey or null
+  max_iterations: 3    # flow-and-fit rounds per frame
+
+flow:
+  method: dis_medium   # dense flow from the reference mouth image: dis_medium, dis_fast, farneback, deepflow
+  chunks: 4            # parallel jobs over the corpus frames
+
 demo:
   seed: 0            # identity of the synthetic speaker (face proportions, skin, layout) and of the performance
   seconds: 90        # corpus length

@@ -2,33 +2,16 @@
 
 These are the functions the workflow's demo rules call; each writes atomically.
 """
-import json
 from pathlib import Path
 
 import numpy as np
 
 from talkmesh.features import FEATURE_NAMES
-from talkmesh.io.atomic import atomic_path
 from talkmesh.io.audio import write_wav
 from talkmesh.io.ply import write_ply
+from talkmesh.io.records import write_json, write_npz, write_text
 from talkmesh.studio import performance
 from talkmesh.studio.sentences import corpus_and_held_out
-
-
-def write_json(path, value):
-    with atomic_path(path) as temporary:
-        temporary.write_text(json.dumps(value, indent=1) + "\n")
-
-
-def write_text(path, text):
-    with atomic_path(path) as temporary:
-        temporary.write_text(text, encoding="utf-8")
-
-
-def write_npz(path, arrays):
-    with atomic_path(path) as temporary:
-        with open(temporary, "wb") as stream:
-            np.savez(stream, **arrays)
 
 
 def write_rig(rig, folder):

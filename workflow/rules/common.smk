@@ -38,3 +38,39 @@ def demo_film_chunks(recording):
 def film_chunk_count(wildcards):
     """How many chunks a recording is rendered in."""
     return FILM_CHUNKS[wildcards.recording]
+
+
+# --- the corpus and the utterances -------------------------------------------------------------------
+
+USING_DEMO = config["corpus"]["video"] is None
+CORPUS_VIDEO = f"{DEMO}/corpus.mp4" if USING_DEMO else config["corpus"]["video"]
+CORPUS_TRANSCRIPT = f"{DEMO}/corpus.txt" if USING_DEMO else config["corpus"]["transcript"]
+SPEECH_FPS = 30000 / 1001
+
+
+def demo_utterances():
+    return {name: {"audio": f"{DEMO}/heldout/{name}/audio.wav", "transcript": f"{DEMO}/heldout/{name}/transcript.txt"}
+            for name in HELD_OUT}
+
+
+UTTERANCES = config["utterances"] or (demo_utterances() if USING_DEMO else {})
+
+
+def utterance_audio(wildcards):
+    return UTTERANCES[wildcards.utt]["audio"]
+
+
+def utterance_transcript_file(wildcards):
+    """The transcript as a file input when it names one (the demo's do), else nothing."""
+    transcript = UTTERANCES[wildcards.utt].get("transcript")
+    return [transcript] if transcript and Path(transcript).suffix in (".txt", ".TextGrid") else []
+
+
+def utterance_transcript_text(wildcards):
+    """An inline transcript given in the config, or None."""
+    transcript = UTTERANCES[wildcards.utt].get("transcript")
+    return None if not transcript or Path(transcript).suffix in (".txt", ".TextGrid") else transcript
+
+
+def flow_chunk_files(wildcards=None):
+    return [f"results/corpus/flow/{chunk:03d}.exr" for chunk in range(config["flow"]["chunks"])]

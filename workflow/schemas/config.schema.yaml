@@ -42,6 +42,24 @@ properties:
       properties:
         video: {type: string}
         points: {type: ["string", "null"]}
+  stabilize:
+    type: object
+    additionalProperties: false
+    properties:
+      size: {type: array, items: {type: integer, minimum: 32, multipleOf: 2}, minItems: 2, maxItems: 2}
+      mask:
+        oneOf:
+          - {type: "null"}
+          - {type: array, items: {type: number}, minItems: 4, maxItems: 4}
+      method: {enum: [dis_medium, dis_fast]}
+      robust: {enum: [huber, tukey, null]}
+      max_iterations: {type: integer, minimum: 1, maximum: 10}
+  flow:
+    type: object
+    additionalProperties: false
+    properties:
+      method: {enum: [dis_medium, dis_ultrafast, dis_fast, farneback, deepflow]}
+      chunks: {type: integer, minimum: 1, maximum: 1024}
   demo:
     type: object
     additionalProperties: false
@@ -54,4 +72,4 @@ properties:
       rig: {type: ["string", "null"]}
       supersample: {type: integer, minimum: 1, maximum: 4}
       film_chunks: {type: integer, minimum: 1, maximum: 256}
-required: [corpus, meshes, tracking, utterances, drive, demo]
+required: [corpus, meshes, tracking, utterances, drive, stabilize, flow, demo]

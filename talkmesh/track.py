@@ -1,0 +1,560 @@
+"""48-point facial feature tracking: pyramidal Lucas-Kanade with checks, a dense fallback and keyframe correction.
+
+The tracker follows the 48 points of :mod:`talkmesh.features` through a video (algorithms.md 4.1):
+
+1. **Frame to frame**: pyramidal Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) from frame t-1 to frame t, on
+   grayscale pyramids built once per frame and shared by every call.
+2. **Forward-backward check**: each point is tracked back from t to t-1; a point whose LK status fails or
+   whose round trip misses its start by more than ``fb_threshold_px`` is re-estimated from a dense flow
+   (``cv2.DISOpticalFlow`` on the points' box, sampled at the point with bilinear ``cv2.remap``) and flagged
+   ``DENSE``. When the dense flow's own round trip fails too, or the patch has no texture, it is ``LOST``.
+3. **Drift control**: the chained estimate is refined by Lucas-Kanade from the last keyframe's appearance
+   (the template: frame 0 or the latest correction) started at the estimate. Chained tracking is a random
+   walk whose error grows with time; the template pull bounds it. A refinement is used only when it stays
+   within ``refine_radius_px`` of the chained estimate and its own round trip closes, so a patch whose
+   appearance changed (an opening mouth) keeps the chained estimate.
+4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
+   tracked forward from a and backward from b, and the two are blended linearly,
+   ``P(t) = ((b - t) P_f(t) + (t - a) P_b(t)) / (b - a)``, so the error is zero at every keyframe.
+
+Frames stream: the forward pass holds two frames; a backward pass needs the grayscale frames of one
+keyframe span only (about 0.3 MB per 640x480 frame), so memory is bounded by the longest span between
+corrections, never by the video.
+
+Coordinates are pixels with pixel centres at integers (OpenCV's convention), x right, y down.
+"""
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from talkmesh.errors import InputError
+from talkmesh.features import FEATURE_NAMES
+from talkmesh.io.atomic import atomic_path
+from talkmesh.progress import Progress, log
+
+POINT_COUNT = len(FEATURE_NAMES)
+
+# Flags per point and frame, a bit mask (0 means tracked by Lucas-Kanade and passed every check).
+KEYFRAME = 1   # given: the initial points or a correction
+REFINED = 2    # pulled onto the template's appearance (drift control)
+DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the dense flow was used
+LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
+FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost"}
+
+_CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
+                    "and after the frames where tracking fails, or cut the video there")
+
+
+@dataclass
+class TrackResult:
+    """Tracked points of one video.
+
+    Attributes
+    ----------
+    points : (T, 48, 2) float64
+        Point positions in pixels, pixel centres at integers.
+    flags : (T, 48) uint8
+        Bit mask of :data:`KEYFRAME`, :data:`REFINED`, :data:`DENSE`, :data:`LOST`.
+    fb_error_px : (T, 48) float32
+        Forward-backward error of the estimate used (0 on keyframes; the larger of the two passes'
+        between keyframes).
+    keyframes : (k,) int64
+        Frames whose points were given (0 and the corrections).
+    """
+
+    points: np.ndarray
+    flags: np.ndarray
+    fb_error_px: np.ndarray
+    keyframes: np.ndarray
+
+    @property
+    def status(self):
+        """(T, 48) bool: True where the position is trustworthy (not ``LOST``)."""
+        return (self.flags & LOST) == 0
+
+    def flag_fractions(self):
+        """Fraction of point-frames carrying each flag, by flag name."""
+        return {name: float(np.mean((self.flags & bit) != 0)) for bit, name in FLAG_NAMES.items()}
+
+    def save(self, path):
+        """Write the result as an npz (``points``, ``flags``, ``fb_error_px``, ``keyframes``, ``names``)."""
+        with atomic_path(path) as temporary:
+            with open(temporary, "wb") as stream:
+                np.savez(stream, points=self.points, flags=self.flags, fb_error_px=self.fb_error_px,
+                         keyframes=self.keyframes, names=np.array(FEATURE_NAMES))
+
+
+@dataclass
+class TrackerSettings:
+    """Parameters of :func:`track_points`; the defaults were measured on the demo's 640x480 renders."""
+
+    window_px: int = 21
+    levels: int = 3
+    iterations: int = 40
+    epsilon_px: float = 0.005
+    fb_threshold_px: float = 1.0
+    refine: bool = True
+    refine_levels: int = 1
+    refine_radius_px: float = 2.0
+    refine_weight: float = 1.0
+    lost_fb_px: float = 3.0
+    min_texture: float = 2.0
+    lost_fraction: float = 0.5
+    lost_frames: int = 5
+    border_px: float = 0.0
+
+
+# --- input ----------------------------------------------------------------------------------------------
+
+def check_points(points, where, expected=POINT_COUNT):
+    """Validate an (expected, 2) array of finite pixel coordinates; return it as float64.
+
+    Raises
+    ------
+    InputError
+        Naming ``where`` when the shape is wrong or a value is not finite.
+    """
+    try:
+        array = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(where, "is not a list of [x, y] number pairs",
+                         f"give {expected} points as [[x, y], ...] in pixels") from None
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise InputError(where, f"has shape {array.shape}, not ({expected}, 2)",
+                         f"give {expected} points as [[x, y], ...] in pixels")
+    if len(array) != expected:
+        raise InputError(where, f"has {len(array)} points, the tracker needs {expected}",
+                         f"give all {expected} points in the order of talkmesh.features.FEATURE_NAMES")
+    bad = np.flatnonzero(~np.isfinite(array).all(axis=1))
+    if len(bad):
+        names = ", ".join(FEATURE_NAMES[i] if expected == POINT_COUNT else str(i) for i in bad[:4])
+        raise InputError(where, f"has non-finite coordinates (NaN or infinity) at point {int(bad[0])} ({names})",
+                         "click or re-export those points")
+    return array
+
+
+def load_points(path, expected=POINT_COUNT):
+    """Read feature points from a JSON file: ``{"points": [[x, y], ...]}`` or a plain ``[[x, y], ...]``.
+
+    Parameters
+    ----------
+    path : str or Path
+    expected : int
+        How many points the file must hold.
+
+    Returns
+    -------
+    (expected, 2) float64
+        Pixels, pixel centres at integers.
+
+    Raises
+    ------
+    InputError
+        If the file is missing, is not JSON, or holds the wrong number of points or a NaN.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, "does not exist", "check `tracking.points` (or the drive's `points`)")
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(path, f"is not valid JSON ({error})",
+                         'write it as {"points": [[x, y], ...]} with one [x, y] per feature point') from None
+    if isinstance(value, dict):
+        if "points" not in value:
+            raise InputError(path, f"has no \"points\" entry (keys: {', '.join(map(str, value)) or 'none'})",
+                             'write it as {"points": [[x, y], ...]}')
+        value = value["points"]
+    if not isinstance(value, list) or any(not isinstance(p, (list, tuple)) for p in value):
+        raise InputError(path, "\"points\" is not a list of [x, y] pairs", 'write it as {"points": [[x, y], ...]}')
+    if any(v is None for p in value for v in p):
+        raise InputError(path, "has null coordinates", "click or re-export the missing points")
+    return check_points(value, path, expected)
+
+
+def check_corrections(corrections, where="tracking.corrections"):
+    """Validate keyframe corrections: a mapping of frame index to (48, 2) points. Returns {int: array}."""
+    if corrections is None:
+        return {}
+    if not hasattr(corrections, "items"):
+        raise InputError(where, "is not a mapping of frame index to points", "give {frame_index: [[x, y], ...]}")
+    checked = {}
+    for key, points in corrections.items():
+        try:
+            frame = int(key)
+        except (TypeError, ValueError):
+            raise InputError(where, f"has the key {key!r}, which is not a frame index",
+                             "use frame numbers (0-based) as keys") from None
+        if frame < 0 or str(frame) != str(key).strip() and not isinstance(key, (int, np.integer)):
+            raise InputError(where, f"has the key {key!r}, which is not a frame index",
+                             "use frame numbers (0-based) as keys")
+        checked[frame] = check_points(points, f"{where}[{frame}]")
+    return checked
+
+
+# --- MediaPipe (optional) ---------------------------------------------------------------------------------
+
+# MediaPipe Face Mesh landmark ids for the 48 points, in FEATURE_NAMES order. The correspondence is
+# approximate: MediaPipe's contour points are not the same anatomical definitions as a rig's feature vertices.
+MEDIAPIPE_LANDMARKS = (
+    33, 159, 133, 145, 362, 386, 263, 374,           # eyes
+    46, 105, 107, 336, 334, 276,                     # brows
+    168, 1, 129, 358,                                # nose
+    61, 40, 37, 0, 267, 270, 291, 321, 314, 17, 84, 91,   # outer lips
+    78, 81, 13, 311, 308, 402, 14, 178,              # inner lips
+    234, 132, 172, 149, 152, 378, 397, 361, 454, 18,  # jaw, cheeks, below the lower lip
+)
+assert len(MEDIAPIPE_LANDMARKS) == POINT_COUNT
+
+
+def initial_points_automatic(frame, where="tracking.points"):
+    """The 48 points on a frontal face frame found by MediaPipe Face Mesh, if MediaPipe is installed.
+
+    This is an optional path for real videos without clicked points; the mapping from MediaPipe's 478
+    landmarks to the 48 points (:data:`MEDIAPIPE_LANDMARKS`) is approximate, so check the result on the
+    frame before relying on it.
+
+    Parameters
+    ----------
+    frame : (h, w, 3) uint8
+        BGR image.
+
+    Returns
+    -------
+    (48, 2) float64
+        Pixels, pixel centres at integers.
+
+    Raises
+    ------
+    InputError
+        If MediaPipe is not installed, or it finds no face.
+    """
+    try:
+        import mediapipe
+    except ImportError:
+        raise InputError(where, "is null, and finding the points automatically needs MediaPipe, which is not "
+                                "installed",
+                         "pip install talkmesh[mediapipe] (mediapipe==0.10.14, which ships its face models), "
+                         "or give the 48 points as a JSON file in `tracking.points`") from None
+    frame = np.asarray(frame)
+    height, width = frame.shape[:2]
+    with mediapipe.solutions.face_mesh.FaceMesh(static_image_mode=True, refine_landmarks=True,
+                                                max_num_faces=1) as face_mesh:
+        found = face_mesh.process(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+    if not found.multi_face_landmarks:
+        raise InputError(where, "is null and MediaPipe found no face on the first frame",
+                         "give the 48 points as a JSON file in `tracking.points`, or start the video on a "
+                         "frontal, well-lit face")
+    landmarks = found.multi_face_landmarks[0].landmark
+    # MediaPipe's normalized coordinates run from the image's edge (0) to edge (1)
+    return np.array([[landmarks[i].x * width - 0.5, landmarks[i].y * height - 0.5] for i in MEDIAPIPE_LANDMARKS])
+
+
+# --- frames -----------------------------------------------------------------------------------------------
+
+def _frame_stream(frames):
+    """(iterator of (h, w, 3|1) uint8 frames, total count or None, name for messages)."""
+    from talkmesh.io.video import VideoReader
+
+    if isinstance(frames, (str, Path)):
+        frames = VideoReader(frames)
+    name = str(getattr(frames, "path", "the video"))
+    total = len(frames) if hasattr(frames, "__len__") else None
+
+    def unpack():
+        for item in frames:
+            yield item[2] if isinstance(item, tuple) else item
+
+    return unpack(), total, name
+
+
+def _gray(frame):
+    frame = np.asarray(frame)
+    if frame.ndim == 3 and frame.shape[2] == 3:
+        return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    if frame.ndim == 3 and frame.shape[2] == 1:
+        frame = frame[..., 0]
+    if frame.dtype != np.uint8:
+        frame = np.clip(frame, 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(frame)
+
+
+# --- one step -----------------------------------------------------------------------------------------------
+
+class _Stepper:
+    """Tracks points from one frame to the next (LK, FB check, dense fallback, template refinement)."""
+
+    def __init__(self, settings, size):
+        self.s = settings
+        self.size = size  # (width, height)
+        self.window = (settings.window_px, settings.window_px)
+        self.criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, settings.iterations, settings.epsilon_px)
+        self.dense = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+
+    def pyramid(self, gray):
+        # OpenCV's Python binding takes no prebuilt pyramids (buildOpticalFlowPyramid's list is refused by
+        # calcOpticalFlowPyrLK), so each call builds its own; the gray image stands in for the pyramid.
+        return gray
+
+    def lucas_kanade(self, source, target, points, guess=None, levels=None):
+        """Track float32 (n, 2) points from pyramid ``source`` to ``target``: (points, ok)."""
+        points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 1, 2)
+        flags = 0
+        if guess is not None:
+            guess = np.ascontiguousarray(guess, dtype=np.float32).reshape(-1, 1, 2).copy()
+            flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+        moved, status, _ = cv2.calcOpticalFlowPyrLK(
+            source, target, points, guess, winSize=self.window,
+            maxLevel=self.s.levels if levels is None else levels, criteria=self.criteria, flags=flags,
+            minEigThreshold=1e-4)
+        moved = moved.reshape(-1, 2).astype(np.float64)
+        return moved, (status.ravel() == 1) & np.isfinite(moved).all(axis=1)
+
+    def dense_flow(self, previous_gray, gray, points):
+        """Dense-flow estimate at ``points`` (n, 2): (moved (n, 2), round-trip error (n,))."""
+        width, height = self.size
+        margin = 3 * self.s.window_px
+        x0 = int(max(0, math.floor(points[:, 0].min()) - margin))
+        y0 = int(max(0, math.floor(points[:, 1].min()) - margin))
+        x1 = int(min(width, math.ceil(points[:, 0].max()) + margin + 1))
+        y1 = int(min(height, math.ceil(points[:, 1].max()) + margin + 1))
+        if x1 - x0 < 16 or y1 - y0 < 16:
+            x0, y0, x1, y1 = 0, 0, width, height
+        a = np.ascontiguousarray(previous_gray[y0:y1, x0:x1])
+        b = np.ascontiguousarray(gray[y0:y1, x0:x1])
+        forward = self.dense.calc(a, b, None)
+        backward = self.dense.calc(b, a, None)
+        local = points - (x0, y0)
+        moved = local + _sample(forward, local)
+        returned = moved + _sample(backward, moved)
+        return moved + (x0, y0), np.linalg.norm(returned - local, axis=1)
+
+    def texture(self, gray, points):
+        """Standard deviation of gray levels in a window around each point: (n,)."""
+        half = self.s.window_px // 2
+        size = (2 * half + 1, 2 * half + 1)
+        return np.array([cv2.getRectSubPix(gray, size, (float(x), float(y))).std() for x, y in points])
+
+    def step(self, previous, current, points, template):
+        """Track (n, 2) ``points`` from ``previous`` to ``current`` frame, each a (gray, pyramid) pair.
+
+        ``template`` is (pyramid, points) of the last keyframe. Returns (points, flags, fb_error_px).
+        """
+        s = self.s
+        forward, ok_forward = self.lucas_kanade(previous[1], current[1], points)
+        back, ok_back = self.lucas_kanade(current[1], previous[1], forward)
+        fb_error = np.linalg.norm(back - points, axis=1)
+        fb_error[~(ok_forward & ok_back)] = np.inf
+        flags = np.zeros(len(points), np.uint8)
+        failed = ~(fb_error <= s.fb_threshold_px)
+        estimate = forward.copy()
+        if failed.any():
+            moved, dense_error = self.dense_flow(previous[0], current[0], points)
+            estimate[failed] = moved[failed]
+            fb_error[failed] = dense_error[failed]
+            flags[failed] |= DENSE
+            lost = failed & ~(dense_error <= s.lost_fb_px)
+            flags[lost] |= LOST
+        flags[self.texture(current[0], estimate) < s.min_texture] |= LOST
+        if s.refine and template is not None:
+            estimate, refined = self.refine(current, estimate, template, flags)
+            flags[refined] |= REFINED
+        return estimate, flags, fb_error.astype(np.float32)
+
+    def refine(self, current, estimate, template, flags):
+        """Pull estimates onto the template's appearance where that is consistent: (estimate, refined mask)."""
+        s = self.s
+        template_pyramid, template_points = template
+        pulled, ok = self.lucas_kanade(template_pyramid, current[1], template_points, guess=estimate,
+                                       levels=s.refine_levels)
+        back, ok_back = self.lucas_kanade(current[1], template_pyramid, pulled, guess=template_points,
+                                          levels=s.refine_levels)
+        closes = np.linalg.norm(back - template_points, axis=1) <= s.fb_threshold_px
+        near = np.linalg.norm(pulled - estimate, axis=1) <= s.refine_radius_px
+        refined = ok & ok_back & closes & near & ((flags & LOST) == 0)
+        out = estimate.copy()
+        out[refined] += s.refine_weight * (pulled[refined] - estimate[refined])
+        return out, refined
+
+
+def _sample(flow, points):
+    """Bilinear sample of an (h, w, 2) flow at (n, 2) points: (n, 2) float64."""
+    map_x = np.ascontiguousarray(points[:, 0], dtype=np.float32).reshape(1, -1)
+    map_y = np.ascontiguousarray(points[:, 1], dtype=np.float32).reshape(1, -1)
+    return cv2.remap(flow, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, 2)
+
+
+# --- the passes ----------------------------------------------------------------------------------------------
+
+class _LossWatch:
+    """Raises InputError when points leave the image or most points are lost for several frames running."""
+
+    def __init__(self, settings, size, name):
+        self.s = settings
+        self.size = size
+        self.name = name
+        self.run = 0
+
+    def outside(self, points):
+        """(n,) bool: points beyond the image (by more than half a pixel, or inside ``border_px``)."""
+        width, height = self.size
+        low, x_high, y_high = -0.5 + self.s.border_px, width - 0.5 - self.s.border_px, height - 0.5 - self.s.border_px
+        return ((points[:, 0] < low) | (points[:, 0] > x_high) | (points[:, 1] < low) | (points[:, 1] > y_high))
+
+    def clamp(self, points, flags):
+        """Mark points beyond the image LOST and hold them at its edge (used while a later keyframe can fix them)."""
+        outside = self.outside(points)
+        if outside.any():
+            width, height = self.size
+            points[:, 0] = np.clip(points[:, 0], -0.5, width - 0.5)
+            points[:, 1] = np.clip(points[:, 1], -0.5, height - 0.5)
+            flags[outside] |= LOST
+        return points, flags
+
+    def check(self, frame, points, flags, direction="forward"):
+        outside = self.outside(points)
+        if outside.any():
+            first = int(np.flatnonzero(outside)[0])
+            width, height = self.size
+            raise InputError(self.name, f"tracking lost at frame {frame}: point {first} ({FEATURE_NAMES[first]}) "
+                                        f"left the {width}x{height} image", _CORRECTIONS_FIX)
+        lost = np.mean((flags & LOST) != 0)
+        self.run = self.run + 1 if lost > self.s.lost_fraction else 0
+        if self.run >= self.s.lost_frames:
+            start = frame - self.run + 1 if direction == "forward" else frame + self.run - 1
+            raise InputError(self.name, f"tracking lost at frame {start}: {lost:.0%} of the points failed for "
+                                        f"{self.run} frames running ({direction}; occlusion, a cut, or the "
+                                        "face left the picture)", _CORRECTIONS_FIX)
+
+
+def track_points(frames, initial_points, corrections=None, settings=None, name=None, **overrides):
+    """Track the 48 feature points through a video.
+
+    Parameters
+    ----------
+    frames : iterable, str, Path or VideoReader
+        The video: a path, a :class:`talkmesh.io.video.VideoReader`, or any iterable of (h, w, 3) uint8 BGR
+        frames (or of VideoReader's ``(index, time_s, frame)`` tuples). It is read once, in order.
+    initial_points : (48, 2) float
+        The points on frame 0, in pixels with pixel centres at integers.
+    corrections : dict of int to (48, 2), optional
+        Keyframe corrections ``{frame_index: points}``; between keyframes the forward and backward tracks
+        are blended linearly (a correction at frame 0 replaces ``initial_points``).
+    settings : TrackerSettings, optional
+    name : str, optional
+        The video's name in error messages (defaults to the reader's path).
+    **overrides
+        Fields of :class:`TrackerSettings`, e.g. ``fb_threshold_px=1.5``.
+
+    Returns
+    -------
+    TrackResult
+
+    Raises
+    ------
+    InputError
+        Bad points or corrections, a correction past the last frame, points leaving the image, or most points
+        lost for ``lost_frames`` frames running (the message names the video and the frame).
+    """
+    settings = settings or TrackerSettings()
+    if overrides:
+        settings = TrackerSettings(**{**settings.__dict__, **overrides})
+    stream, total, reader_name = _frame_stream(frames)
+    name = name or reader_name
+    keys = check_corrections(corrections)
+    keys.setdefault(0, check_points(initial_points, "tracking.points"))
+    keyframes = sorted(keys)
+
+    progress = Progress("track", total or 0)
+    points_out, flags_out, error_out = [], [], []
+    stepper = watch = None
+    previous = template = None
+    points = None
+    span = []  # grayscale frames since the last keyframe, kept only while a later keyframe exists
+    next_keys = iter(keyframes[1:])
+    next_key = next(next_keys, None)
+    segment_start = 0
+    index = -1
+    for index, frame in enumerate(stream):
+        gray = _gray(frame)
+        if stepper is None:
+            size = (gray.shape[1], gray.shape[0])
+            stepper, watch = _Stepper(settings, size), _LossWatch(settings, size, name)
+        elif (gray.shape[1], gray.shape[0]) != stepper.size:
+            raise InputError(name, f"frame {index} is {gray.shape[1]}x{gray.shape[0]}, frame 0 is "
+                                   f"{stepper.size[0]}x{stepper.size[1]}", "give a video of one frame size")
+        current = (gray, stepper.pyramid(gray))
+        if index in keys:
+            points = keys[index].copy()
+            flags = np.full(POINT_COUNT, KEYFRAME, np.uint8)
+            error = np.zeros(POINT_COUNT, np.float32)
+            watch.check(index, points, flags)
+        else:
+            points, flags, error = stepper.step(previous, current, points, template)
+            if next_key is None:
+                watch.check(index, points, flags)
+            else:  # a later keyframe's backward pass can still recover these frames
+                points, flags = watch.clamp(points, flags)
+        points_out.append(points)
+        flags_out.append(flags)
+        error_out.append(error)
+        if next_key is not None:
+            span.append(gray)
+        if index == next_key:
+            _correct_backward(stepper, watch, span, segment_start, keys, points_out, flags_out, error_out)
+            span = [gray]
+            segment_start = index
+            next_key = next(next_keys, None)
+            if next_key is None:
+                span = []
+        if index in keys:
+            template = (current[1], points.copy())
+        previous = current
+        progress.update()
+    progress.close()
+    if index < 0:
+        raise InputError(name, "has no frames", "give a video with at least one frame")
+    if keyframes[-1] > index:
+        raise InputError("tracking.corrections", f"has a keyframe at frame {keyframes[-1]}, but {name} has only "
+                                                 f"{index + 1} frames", "remove it or number frames from 0")
+    flags = np.stack(flags_out)
+    result = TrackResult(points=np.stack(points_out), flags=flags, fb_error_px=np.stack(error_out),
+                         keyframes=np.array(keyframes, np.int64))
+    fractions = result.flag_fractions()
+    log.info(f"track {name}: {index + 1} frames, refined {fractions['refined']:.1%}, dense fallback "
+             f"{fractions['dense']:.1%}, lost {fractions['lost']:.1%} of point-frames")
+    return result
+
+
+def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, error_out):
+    """Track back from keyframe ``start + len(span) - 1`` through ``span`` and blend with the forward track.
+
+    Where one pass lost a point and the other did not, the other pass's position is used alone.
+    """
+    stop = start + len(span) - 1
+    if stop - start < 2:
+        return
+    watch_both = _LossWatch(watch.s, watch.size, watch.name)
+    current = (span[-1], stepper.pyramid(span[-1]))
+    points = keys[stop].copy()
+    template = (current[1], points.copy())
+    length = stop - start
+    for frame in range(stop - 1, start, -1):
+        following = current
+        current = (span[frame - start], stepper.pyramid(span[frame - start]))
+        points, flags, error = stepper.step(following, current, points, template)
+        points, flags = watch.clamp(points, flags)
+        forward_lost = (flags_out[frame] & LOST) != 0
+        backward_lost = (flags & LOST) != 0
+        forward_weight = np.full(len(points), (stop - frame) / length)
+        forward_weight[forward_lost & ~backward_lost] = 0.0
+        forward_weight[backward_lost & ~forward_lost] = 1.0
+        points_out[frame] = forward_weight[:, None] * points_out[frame] + (1 - forward_weight[:, None]) * points
+        both_lost = forward_lost & backward_lost
+        flags_out[frame] = ((flags_out[frame] | flags) & ~np.uint8(LOST)) | np.where(both_lost, LOST, 0).astype(np.uint8)
+        error_out[frame] = np.maximum(error_out[frame], error)
+        watch_both.check(frame, np.zeros((1, 2)), flags_out[frame], direction="both passes")

@@ -1,0 +1,7 @@
+"""Snakemake adapter for the digitize rule."""
+from talkmesh.corpus import digitize
+from talkmesh.progress import to_log
+
+with to_log(snakemake.log[0]):
+    output = snakemake.output
+    digitize(snakemake.input[0], output.frames, output.info, output.audio, snakemake.params.size)
