@@ -19,7 +19,5 @@ include: "workflow/rules/metrics.smk"
 rule all:
     """Everything: the demo studio and, on it, every stage of the workflow."""
     input:
-        rules.demo.input,
-        "results/metrics/align.json",
-        expand("results/speech/{utt}/alignment.TextGrid", utt=UTTERANCES),
+        final_targets,
     default_target: True

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_NAMES
+from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, OUTER_LIP
 from talkmesh.io.atomic import atomic_path
 from talkmesh.progress import Progress, log
 
@@ -44,6 +44,17 @@ REFINED = 2    # pulled onto the template's appearance (drift control)
 DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the dense flow was used
 LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
 FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost"}
+
+# Points on a motion boundary get a one-sided window (x sign, y sign; image y down): the inner lip contour
+# lies between a lip and the mouth cavity (or teeth), which move differently, and at rest the upper and
+# lower inner lip points coincide, so a full window would carry both with one motion. Each is tracked on
+# its own lip's side only, in float images (see _Stepper.one_sided).
+ONE_SIDED_WINDOWS = {
+    FEATURE_INDEX["lip_inner_right_corner"]: (-1, 0), FEATURE_INDEX["lip_inner_left_corner"]: (1, 0),
+    FEATURE_INDEX["lip_inner_upper_1"]: (0, -1), FEATURE_INDEX["lip_inner_upper_middle"]: (0, -1),
+    FEATURE_INDEX["lip_inner_upper_3"]: (0, -1), FEATURE_INDEX["lip_inner_lower_3"]: (0, 1),
+    FEATURE_INDEX["lip_inner_lower_middle"]: (0, 1), FEATURE_INDEX["lip_inner_lower_1"]: (0, 1),
+}
 
 _CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
                     "and after the frames where tracking fails, or cut the video there")
@@ -106,6 +117,9 @@ class TrackerSettings:
     lost_fraction: float = 0.5
     lost_frames: int = 5
     border_px: float = 0.0
+    one_sided: bool = True
+    one_sided_window_px: int = 33
+    one_sided_levels: int = 1
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -285,6 +299,94 @@ def _gray(frame):
 
 # --- one step -----------------------------------------------------------------------------------------------
 
+class _Frame:
+    """A frame as the tracker needs it: uint8 gray for OpenCV, and float levels with gradients on demand."""
+
+    def __init__(self, gray, levels):
+        self.gray = gray
+        self.levels = levels
+        self._float = None
+
+    @property
+    def float_levels(self):
+        """List of (image, x gradient, y gradient) float32 triples, finest first."""
+        if self._float is None:
+            image = self.gray.astype(np.float32)
+            self._float = []
+            for level in range(self.levels + 1):
+                if level:
+                    image = cv2.pyrDown(image)
+                self._float.append((image, cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3, scale=0.125),
+                                    cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)))
+        return self._float
+
+
+def _window(size_px, sides):
+    """Offsets (k, 2) of a square window and (n, k) weights keeping each point's side (x sign, y sign)."""
+    half = size_px // 2
+    xs, ys = np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1))
+    offsets = np.stack([xs.ravel(), ys.ravel()], -1).astype(np.float32)
+    weights = np.ones((len(sides), len(offsets)), np.float32)
+    for row, (x_sign, y_sign) in enumerate(sides):
+        if x_sign:
+            weights[row] *= offsets[:, 0] * x_sign >= 0
+        if y_sign:
+            weights[row] *= offsets[:, 1] * y_sign >= 0
+    return offsets, weights
+
+
+def _sample_image(image, coordinates):
+    """Bilinear samples of ``image`` at (n, k, 2) coordinates: (n, k) float32."""
+    return cv2.remap(image, np.ascontiguousarray(coordinates[..., 0], dtype=np.float32),
+                     np.ascontiguousarray(coordinates[..., 1], dtype=np.float32), cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+
+
+def _lucas_kanade_float(source, target, points, guess, offsets, weights, levels, iterations, epsilon_px):
+    """Weighted inverse-compositional Lucas-Kanade (translation and brightness offset) in float images.
+
+    Parameters
+    ----------
+    source, target : _Frame
+    points : (n, 2) float64
+        Positions in ``source``; ``guess`` (n, 2) the starting positions in ``target``.
+    offsets : (k, 2) float32
+        Window pixel offsets; ``weights`` (n, k) which of them count for each point.
+
+    Returns
+    -------
+    (n, 2) float64 positions in ``target``, (n,) bool ok (finite and well conditioned).
+    """
+    estimate = np.asarray(guess, np.float64).copy()
+    ok = np.ones(len(points), bool)
+    for level in range(min(levels, source.levels), -1, -1):
+        scale = 2.0 ** level
+        source_image, gradient_x, gradient_y = source.float_levels[level]
+        target_image = target.float_levels[level][0]
+        # pixel centres at integers on every level: x_level = (x + 0.5) / scale - 0.5
+        template_at = ((points + 0.5) / scale - 0.5)[:, None, :] + offsets[None]
+        template = _sample_image(source_image, template_at)
+        jacobian = np.stack([_sample_image(gradient_x, template_at), _sample_image(gradient_y, template_at),
+                             np.ones_like(template)], -1)
+        hessian = np.einsum("nk,nki,nkj->nij", weights, jacobian, jacobian)
+        smallest = np.linalg.eigvalsh(hessian[:, :2, :2])[:, 0] / weights.sum(axis=1)
+        ok &= smallest > 1e-3
+        hessian[:, [0, 1, 2], [0, 1, 2]] += 1e-6
+        inverse = np.linalg.inv(hessian)
+        weighted_jacobian = weights[..., None] * jacobian
+        position = (estimate + 0.5) / scale - 0.5
+        offset = np.zeros(len(points))
+        for _ in range(iterations):
+            residual = _sample_image(target_image, position[:, None, :] + offsets[None]) - template - offset[:, None]
+            step = np.einsum("nij,nj->ni", inverse, np.einsum("nki,nk->ni", weighted_jacobian, residual))
+            position -= step[:, :2]
+            offset += step[:, 2]
+            if np.abs(step[:, :2]).max() < epsilon_px / scale:
+                break
+        estimate = (position + 0.5) * scale - 0.5
+    return estimate, ok & np.isfinite(estimate).all(axis=1)
+
+
 class _Stepper:
     """Tracks points from one frame to the next (LK, FB check, dense fallback, template refinement)."""
 
@@ -294,14 +396,17 @@ class _Stepper:
         self.window = (settings.window_px, settings.window_px)
         self.criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, settings.iterations, settings.epsilon_px)
         self.dense = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
+        self.one_sided_ids = np.array(sorted(ONE_SIDED_WINDOWS) if settings.one_sided else [], np.int64)
+        self.one_sided_window = _window(settings.one_sided_window_px,
+                                        [ONE_SIDED_WINDOWS[i] for i in self.one_sided_ids])
+        self.full_ids = np.setdiff1d(np.arange(POINT_COUNT), self.one_sided_ids)
+        self.guide_ids = np.setdiff1d(np.array(OUTER_LIP), self.one_sided_ids)
 
-    def pyramid(self, gray):
-        # OpenCV's Python binding takes no prebuilt pyramids (buildOpticalFlowPyramid's list is refused by
-        # calcOpticalFlowPyrLK), so each call builds its own; the gray image stands in for the pyramid.
-        return gray
+    def frame(self, gray):
+        return _Frame(gray, self.s.one_sided_levels)
 
     def lucas_kanade(self, source, target, points, guess=None, levels=None):
-        """Track float32 (n, 2) points from pyramid ``source`` to ``target``: (points, ok)."""
+        """OpenCV pyramidal LK of float (n, 2) points from gray ``source`` to ``target``: (points, ok)."""
         points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 1, 2)
         flags = 0
         if guess is not None:
@@ -313,6 +418,11 @@ class _Stepper:
             minEigThreshold=1e-4)
         moved = moved.reshape(-1, 2).astype(np.float64)
         return moved, (status.ravel() == 1) & np.isfinite(moved).all(axis=1)
+
+    def one_sided(self, source, target, points, guess, levels):
+        offsets, weights = self.one_sided_window
+        return _lucas_kanade_float(source, target, points, guess, offsets, weights, levels,
+                                   self.s.iterations, self.s.epsilon_px)
 
     def dense_flow(self, previous_gray, gray, points):
         """Dense-flow estimate at ``points`` (n, 2): (moved (n, 2), round-trip error (n,))."""
@@ -340,39 +450,60 @@ class _Stepper:
         return np.array([cv2.getRectSubPix(gray, size, (float(x), float(y))).std() for x, y in points])
 
     def step(self, previous, current, points, template):
-        """Track (n, 2) ``points`` from ``previous`` to ``current`` frame, each a (gray, pyramid) pair.
+        """Track (n, 2) ``points`` from ``previous`` to ``current`` (_Frame each).
 
-        ``template`` is (pyramid, points) of the last keyframe. Returns (points, flags, fb_error_px).
+        ``template`` is (_Frame, points) of the last keyframe, or None. Returns (points, flags, fb_error_px).
         """
         s = self.s
-        forward, ok_forward = self.lucas_kanade(previous[1], current[1], points)
-        back, ok_back = self.lucas_kanade(current[1], previous[1], forward)
+        forward, ok_forward = self.lucas_kanade(previous.gray, current.gray, points)
+        back, ok_back = self.lucas_kanade(current.gray, previous.gray, forward)
         fb_error = np.linalg.norm(back - points, axis=1)
         fb_error[~(ok_forward & ok_back)] = np.inf
         flags = np.zeros(len(points), np.uint8)
         failed = ~(fb_error <= s.fb_threshold_px)
         estimate = forward.copy()
-        if failed.any():
-            moved, dense_error = self.dense_flow(previous[0], current[0], points)
+        if failed[self.full_ids].any():
+            moved, dense_error = self.dense_flow(previous.gray, current.gray, points)
+            failed[self.one_sided_ids] = False  # these are re-tracked below
             estimate[failed] = moved[failed]
             fb_error[failed] = dense_error[failed]
             flags[failed] |= DENSE
             lost = failed & ~(dense_error <= s.lost_fb_px)
             flags[lost] |= LOST
-        flags[self.texture(current[0], estimate) < s.min_texture] |= LOST
+        if len(self.one_sided_ids):
+            self.track_one_sided(previous, current, points, estimate, flags, fb_error)
+        flags[self.texture(current.gray, estimate) < s.min_texture] |= LOST
         if s.refine and template is not None:
             estimate, refined = self.refine(current, estimate, template, flags)
             flags[refined] |= REFINED
         return estimate, flags, fb_error.astype(np.float32)
 
+    def track_one_sided(self, previous, current, points, estimate, flags, fb_error):
+        """Re-track the one-sided points in place, starting from the motion of the outer lip."""
+        ids, s = self.one_sided_ids, self.s
+        usable = self.guide_ids[(flags[self.guide_ids] & LOST) == 0]
+        shift = np.median(estimate[usable] - points[usable], axis=0) if len(usable) else np.zeros(2)
+        moved, ok = self.one_sided(previous, current, points[ids], points[ids] + shift, s.one_sided_levels)
+        back, ok_back = self.one_sided(current, previous, moved, points[ids], 0)
+        error = np.linalg.norm(back - points[ids], axis=1)
+        error[~(ok & ok_back)] = np.inf
+        estimate[ids] = np.where(ok[:, None], moved, points[ids] + shift)
+        fb_error[ids] = error
+        flags[ids[~(error <= s.fb_threshold_px)]] |= DENSE  # here: fell back on the outer lip's motion
+        flags[ids[~(error <= s.lost_fb_px)]] |= LOST
+
     def refine(self, current, estimate, template, flags):
         """Pull estimates onto the template's appearance where that is consistent: (estimate, refined mask)."""
         s = self.s
-        template_pyramid, template_points = template
-        pulled, ok = self.lucas_kanade(template_pyramid, current[1], template_points, guess=estimate,
+        template_frame, template_points = template
+        pulled, ok = self.lucas_kanade(template_frame.gray, current.gray, template_points, guess=estimate,
                                        levels=s.refine_levels)
-        back, ok_back = self.lucas_kanade(current[1], template_pyramid, pulled, guess=template_points,
+        back, ok_back = self.lucas_kanade(current.gray, template_frame.gray, pulled, guess=template_points,
                                           levels=s.refine_levels)
+        ids = self.one_sided_ids
+        if len(ids):
+            pulled[ids], ok[ids] = self.one_sided(template_frame, current, template_points[ids], estimate[ids], 0)
+            back[ids], ok_back[ids] = self.one_sided(current, template_frame, pulled[ids], template_points[ids], 0)
         closes = np.linalg.norm(back - template_points, axis=1) <= s.fb_threshold_px
         near = np.linalg.norm(pulled - estimate, axis=1) <= s.refine_radius_px
         refined = ok & ok_back & closes & near & ((flags & LOST) == 0)
@@ -487,7 +618,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
         elif (gray.shape[1], gray.shape[0]) != stepper.size:
             raise InputError(name, f"frame {index} is {gray.shape[1]}x{gray.shape[0]}, frame 0 is "
                                    f"{stepper.size[0]}x{stepper.size[1]}", "give a video of one frame size")
-        current = (gray, stepper.pyramid(gray))
+        current = stepper.frame(gray)
         if index in keys:
             points = keys[index].copy()
             flags = np.full(POINT_COUNT, KEYFRAME, np.uint8)
@@ -512,7 +643,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
             if next_key is None:
                 span = []
         if index in keys:
-            template = (current[1], points.copy())
+            template = (current, points.copy())
         previous = current
         progress.update()
     progress.close()
@@ -539,13 +670,13 @@ def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, 
     if stop - start < 2:
         return
     watch_both = _LossWatch(watch.s, watch.size, watch.name)
-    current = (span[-1], stepper.pyramid(span[-1]))
+    current = stepper.frame(span[-1])
     points = keys[stop].copy()
-    template = (current[1], points.copy())
+    template = (current, points.copy())
     length = stop - start
     for frame in range(stop - 1, start, -1):
         following = current
-        current = (span[frame - start], stepper.pyramid(span[frame - start]))
+        current = stepper.frame(span[frame - start])
         points, flags, error = stepper.step(following, current, points, template)
         points, flags = watch.clamp(points, flags)
         forward_lost = (flags_out[frame] & LOST) != 0

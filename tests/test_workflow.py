@@ -68,3 +68,57 @@ def test_held_out_sentences_are_not_in_the_corpus(tiny_run):
 def test_no_chunk_or_scratch_file_is_left_behind(tiny_run):
     leftovers = [path for path in tiny_run.rglob("*") if (path.name.startswith(".") and path.name != ".snakemake_timestamp") or "film" in path.parts]
     assert [path for path in leftovers if path.is_file()] == []
+
+
+def test_corpus_stages_run_and_are_measured(tiny_run):
+    corpus = tiny_run / "corpus"
+    info = json.loads((corpus / "info.json").read_text())
+    assert info["analysis_size"] == [320, 240] and info["frame_count"] > 200
+    assert abs(info["fps"] - 30000 / 1001) < 1e-6
+    assert (corpus / "alignment.TextGrid").read_text().count('name = "phones"') == 1
+    labels = (corpus / "frame_phones.tsv").read_text().splitlines()
+    assert len(labels) == info["frame_count"] + 1
+    with np.load(corpus / "head_motion.npz") as motion:
+        assert motion["homographies"].shape == (info["frame_count"], 3, 3)
+    assert len(list((corpus / "flow").glob("*.exr"))) == 4
+    metrics = {name: json.loads((tiny_run / f"metrics/{name}.json").read_text()) for name in ("align", "stabilize", "flow")}
+    assert metrics["stabilize"]["corner_error_mean_px"] < metrics["stabilize"]["unstabilized_corner_error_mean_px"]
+    assert metrics["flow"]["warp_back_residual_mean_grey"] < metrics["flow"]["no_flow_residual_mean_grey"]
+    assert metrics["align"]["word_boundaries_within_40ms"] > 0.6
+    for utterance in ("heldout01", "heldout02", "heldout03"):
+        assert (tiny_run / f"speech/{utterance}/alignment.TextGrid").exists()
+
+
+def planned_rules(repo_root, folder, *overrides):
+    """The rules a dry run would execute, from snakemake's job table."""
+    result = subprocess.run(["snakemake", "all", "-n", "-s", str(repo_root / "Snakefile"), "--directory", str(folder),
+                             "--cores", "2", "--configfile", str(repo_root / "tests/config/tiny.yaml"),
+                             "--config", *overrides], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    table = result.stdout.split("Job stats:")[-1].split("Reasons:")[0] if "Job stats:" in result.stdout else ""
+    return {line.split()[0] for line in table.splitlines()[3:] if line.split() and line.split()[0] not in ("total",)}
+
+
+def test_a_stabilize_edit_reruns_stabilize_and_what_follows_only(repo_root, tiny_run):
+    planned = planned_rules(repo_root, tiny_run.parent, "stabilize={method: dis_fast}")
+    assert {"stabilize", "flow", "metrics_corpus"} <= planned
+    assert not planned & {"digitize", "align_corpus", "demo_record_corpus", "demo_film_chunk"}
+
+
+def test_a_flow_edit_reruns_flow_and_metrics_only(repo_root, tiny_run):
+    planned = planned_rules(repo_root, tiny_run.parent, "flow={method: farneback}")
+    assert {"flow", "metrics_corpus"} <= planned
+    assert not planned & {"digitize", "align_corpus", "stabilize"}
+
+
+def test_an_unreadable_corpus_video_stops_with_its_name_and_leaves_nothing(repo_root, tmp_path):
+    bad = tmp_path / "not a video.mp4"
+    bad.write_text("this is text, not a video")
+    transcript = tmp_path / "words.txt"
+    transcript.write_text("hello world\n")
+    result = subprocess.run(["snakemake", "results/corpus/info.json", "-s", str(repo_root / "Snakefile"),
+                             "--directory", str(tmp_path), "--cores", "1", "--config",
+                             f"corpus={{video: '{bad}', transcript: '{transcript}'}}"], capture_output=True, text=True)
+    assert result.returncode != 0
+    assert "not a video.mp4" in result.stdout + result.stderr
+    assert not any((tmp_path / "results/corpus").glob("*")) if (tmp_path / "results/corpus").exists() else True

@@ -15,10 +15,11 @@ Frame and units
     ``y = FACE_MIDDLE_Y_CM``, the nose tip at ``z = NOSE_TIP_Z_CM``, centred in x.
 Parts and materials
     An ICT head (26,719 vertices) keeps all its 17 parts; each gets a material by its vertex range (see
-    ``ICT_PARTS``): skin for face and head, an eye texture projected along each eyeball's cornea for the
-    eyeballs and the lacrimal, blend and occlusion layers over them (drawn opaque here, so they show the eye
-    behind them), teeth, dark cavity for the mouth and eye sockets, tongue colour for gums and tongue, dark
-    lashes. Any other rig is all skin.
+    ``ICT_PARTS``): skin for face and head; an eye texture projected along each eyeball's cornea for the
+    eyeballs and for the lacrimal, blend and occlusion layers over them (made for a transparent shader; drawn
+    opaque here, so they show the eye behind them); teeth; dark cavity for the mouth and eye sockets; tongue
+    colour for gums and tongue. The eyelash strips (also made for alpha) get the skin's projection, so they
+    show the lid behind them and the skin texture's lash line. Any other rig is all skin.
 Texture
     Skin ``uv`` is a planar frontal projection (u from x, v from y, v = 0 at the top) over the skin's bounding
     box, into a procedural skin with pores and freckles, darker brows and lip colour placed from the feature
@@ -66,8 +67,8 @@ ARKIT_NAMES = (
 # ARKit shapes that some sets (ICT) split into halves; the halves are summed into the ARKit shape.
 _SPLIT_SHAPES = ("browInnerUp", "cheekPuff")
 
-MATERIALS = ("skin", "eye", "teeth", "cavity", "tongue", "lashes")
-SKIN, EYE, TEETH, CAVITY, TONGUE, LASHES = range(len(MATERIALS))
+MATERIALS = ("skin", "eye", "teeth", "cavity", "tongue")
+SKIN, EYE, TEETH, CAVITY, TONGUE = range(len(MATERIALS))
 
 ICT_VERTEX_COUNT = 26719
 ICT_FACE_AREA = (0, 9409)  # vertex ids [start, stop) of the face area
@@ -80,7 +81,7 @@ ICT_PARTS = (
     ("lacrimal_fluid_left", 24591, 24795, EYE), ("lacrimal_fluid_right", 24795, 24999, EYE),
     ("eye_blend_left", 24999, 25023, EYE), ("eye_blend_right", 25023, 25047, EYE),
     ("eye_occlusion_left", 25047, 25199, EYE), ("eye_occlusion_right", 25199, 25351, EYE),
-    ("eyelashes_left", 25351, 26035, LASHES), ("eyelashes_right", 26035, 26719, LASHES),
+    ("eyelashes_left", 25351, 26035, SKIN), ("eyelashes_right", 26035, 26719, SKIN),
 )
 # The outer (sclera and cornea) shell of each ICT eyeball; the iris shell sits inside it.
 _ICT_SCLERA = {"left": (21451, 22221), "right": (23021, 23791)}
@@ -217,8 +218,11 @@ def load_blendshape_rig(folder, seed=0, neutral=None):
     """
     folder = Path(folder)
     neutral_path, expression_paths = find_blendshape_files(folder, neutral)
-    examples = load_examples([neutral_path, *expression_paths.values()], reference=0)
-    vertices, faces = examples.vertices, examples.faces.astype(np.int32)
+    # load_examples sorts the files, so rows are matched back to shapes by file stem
+    examples = load_examples([neutral_path, *expression_paths.values()], reference=neutral_path.stem)
+    row_of = {stem: row for row, stem in enumerate(examples.names)}
+    order = [examples.reference] + [row_of[path.stem] for path in expression_paths.values()]
+    vertices, faces = examples.vertices[order], examples.faces.astype(np.int32)
     is_ict = len(vertices[0]) == ICT_VERTEX_COUNT
     part = ict_parts(len(vertices[0])) if is_ict else np.full(len(vertices[0]), SKIN, np.int8)
     face_area = np.arange(*ICT_FACE_AREA) if is_ict else np.arange(len(vertices[0]))
@@ -243,7 +247,6 @@ def load_blendshape_rig(folder, seed=0, neutral=None):
         textures[TEETH] = teeth_texture(rng)
         textures[CAVITY] = cavity_texture(rng)
         textures[TONGUE] = tongue_texture(rng)
-        textures[LASHES] = np.full((4, 4, 3), np.asarray(identity.hair_rgb, np.float32)[::-1] * 0.35)
         for material in (CAVITY, TONGUE, TEETH):
             # u across, v from the front to the back of the part: the cavity and tongue darken inwards
             members = part == material
@@ -466,6 +469,16 @@ def skin_texture(feature_points, box, identity, rng):
         socket = np.exp(-((x - cx) / (1.5 * eye_half_width)) ** 2 - ((y - cy - 0.2) / 0.9) ** 2)
         texture *= (1.0 - 0.15 * socket)[..., None]
 
+    for names in (("right_eye_outer", "right_eye_top", "right_eye_inner"),
+                  ("left_eye_inner", "left_eye_top", "left_eye_outer")):
+        # the lash line along the upper lid's edge (the ICT lash strips are drawn as the skin behind them)
+        curve = _smooth_curve([at[name] for name in names], closed=False)
+        near = (np.abs(x - curve[:, 0].mean()) < 2.5) & (np.abs(y - curve[:, 1].mean()) < 1.5)
+        distance = np.full(shape, np.inf)
+        distance[near] = _distance_to_curve(x[near], y[near], curve)
+        lash = smoothstep(0.09, 0.03, distance)
+        texture *= (1.0 - 0.75 * lash)[..., None]
+
     brow_tops = []
     for names in (("right_brow_outer", "right_brow_middle", "right_brow_inner"),
                   ("left_brow_inner", "left_brow_middle", "left_brow_outer")):
@@ -509,7 +522,8 @@ def skin_texture(feature_points, box, identity, rng):
 
 def teeth_texture(rng, size=(64, 256)):
     """Ivory with a little noise: the ICT teeth are real geometry, so the texture draws no gaps. BGR float32."""
-    texture = np.ones(size + (3,), np.float32) * np.float32([0.8, 0.9, 0.93])
+    # a little darker than clean enamel: without shadows, teeth behind barely parted lips would glare
+    texture = np.ones(size + (3,), np.float32) * np.float32([0.62, 0.72, 0.76])
     texture *= (1 + 0.05 * value_noise(rng, size, 8))[..., None]
     return np.clip(texture, 0, 1).astype(np.float32)
 
@@ -587,7 +601,7 @@ def face_regions(vertices, features, face_area, part=None):
         if part is not None:
             side = name.split("_")[0]
             ids = [np.arange(a, b) for part_name, a, b, material in ICT_PARTS
-                   if material in (EYE, LASHES) and part_name.endswith(side)]
+                   if (material == EYE or part_name.startswith("eyelashes")) and part_name.endswith(side)]
             regions[name][np.concatenate(ids)] = True
     regions["face"] = on_face
     return {name: np.flatnonzero(mask) for name, mask in regions.items()}

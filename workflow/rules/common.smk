@@ -74,3 +74,13 @@ def utterance_transcript_text(wildcards):
 
 def flow_chunk_files(wildcards=None):
     return [f"results/corpus/flow/{chunk:03d}.exr" for chunk in range(config["flow"]["chunks"])]
+
+
+def final_targets(wildcards=None):
+    """What `snakemake` with no target builds: the demo when it is used, the corpus stages, the metrics
+    wherever there is ground truth, and the alignment of every utterance."""
+    targets = flow_chunk_files() + ["results/corpus/alignment.TextGrid"]
+    targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
+    if USING_DEMO:
+        targets += rules.demo.input + ["results/metrics/align.json"]
+    return targets
