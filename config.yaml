@@ -34,6 +34,6 @@ demo:
   width: 640
   height: 480
   held_out: 3        # held-out sentences, never in the corpus
-  rig: null          # a folder of ARKit-named blendshape meshes instead of the procedural face (not built yet)
+  rig: null          # a folder of ARKit-named blendshape meshes (e.g. the ICT Face Model) instead of the procedural face
   supersample: 1     # anti-aliasing of the renderer (sub-pixels per pixel along each axis)
   film_chunks: 4     # the corpus is rendered in this many parallel jobs

@@ -266,7 +266,10 @@ def check_vertex_ids(ids, vertex_count, where):
 
 
 def read_vertex_ids(path, vertex_count):
-    """Read a JSON list of vertex ids (for example the 48 feature vertices) and check them.
+    """Read vertex ids (for example the 48 feature vertices) from JSON and check them.
+
+    The file holds a list of ids, or an object whose ``vertices`` key does (as the demo rig's
+    ``feature_vertices.json``, which also names them).
 
     Returns
     -------
@@ -276,6 +279,8 @@ def read_vertex_ids(path, vertex_count):
         ids = json.loads(Path(path).read_text())
     except (OSError, ValueError) as error:
         raise InputError(path, f"cannot be read as JSON ({error})", "give a JSON list of vertex ids") from None
+    if isinstance(ids, dict) and "vertices" in ids:
+        ids = ids["vertices"]
     if not isinstance(ids, list) or not all(isinstance(value, int) and not isinstance(value, bool) for value in ids):
         raise InputError(path, "is not a JSON list of integers", "write the ids as [12, 345, ...]")
     return check_vertex_ids(ids, vertex_count, path)

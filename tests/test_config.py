@@ -44,9 +44,3 @@ def test_snakemake_stops_at_start_up_on_a_wrong_key(repo_root, tmp_path):
     assert "config key demo.seed" in result.stdout + result.stderr
     assert not (tmp_path / "results").exists()
 
-
-def test_a_real_rig_for_the_demo_is_refused_clearly_until_it_is_built(repo_root, tmp_path):
-    result = subprocess.run(["snakemake", "-s", str(repo_root / "Snakefile"), "--directory", str(tmp_path), "-n",
-                             "--cores", "1", "--config", "demo={rig: /some/folder}"], capture_output=True, text=True)
-    assert result.returncode != 0
-    assert "config key demo.rig" in result.stdout + result.stderr

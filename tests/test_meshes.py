@@ -115,6 +115,8 @@ def test_read_vertex_ids_reads_a_json_list(tmp_path):
     path = tmp_path / "feature_vertices.json"
     path.write_text(json.dumps([4, 8, 15]))
     np.testing.assert_array_equal(read_vertex_ids(path, 20), [4, 8, 15])
+    path.write_text(json.dumps({"names": ["a", "b"], "vertices": [3, 9]}))
+    np.testing.assert_array_equal(read_vertex_ids(path, 20), [3, 9])
     path.write_text(json.dumps({"ids": [4]}))
     with pytest.raises(InputError, match="not a JSON list of integers"):
         read_vertex_ids(path, 20)

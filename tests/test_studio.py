@@ -161,3 +161,16 @@ def test_a_recording_is_identical_across_runs(tmp_path):
         for key in first.files:
             np.testing.assert_array_equal(first[key], second[key], err_msg=key)
     assert outputs[0][1].read_bytes() == outputs[1][1].read_bytes()
+
+
+def test_a_saved_rig_loads_back_the_same(rig, tmp_path):
+    from talkmesh.studio.rig import load_rig
+
+    rig.save(tmp_path / "rig.npz")
+    again = load_rig(tmp_path / "rig.npz")
+    np.testing.assert_array_equal(again.neutral, rig.neutral)
+    np.testing.assert_array_equal(again.faces, rig.faces)
+    assert again.shape_names == rig.shape_names
+    np.testing.assert_array_equal(again.pose({"jawOpen": 0.5}), rig.pose({"jawOpen": 0.5}))
+    assert all(np.array_equal(a, b) for a, b in zip(again.textures, rig.textures))
+    assert {k: list(v) for k, v in again.regions.items()} == {k: list(v) for k, v in rig.regions.items()}

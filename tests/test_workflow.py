@@ -122,3 +122,24 @@ def test_an_unreadable_corpus_video_stops_with_its_name_and_leaves_nothing(repo_
     assert result.returncode != 0
     assert "not a video.mp4" in result.stdout + result.stderr
     assert not any((tmp_path / "results/corpus").glob("*")) if (tmp_path / "results/corpus").exists() else True
+
+
+@pytest.mark.data
+def test_the_studio_films_the_ict_face_model_as_its_rig(repo_root, tmp_path):
+    from conftest import data_root
+
+    if data_root() is None:
+        pytest.skip("no real data (TALKMESH_DATA)")
+    settings = tmp_path / "ict.yaml"
+    settings.write_text(f"demo: {{seed: 0, seconds: 3, width: 320, height: 240, held_out: 1, supersample: 1, "
+                        f"film_chunks: 1, rig: '{data_root() / 'meshes/ict-facekit'}'}}\n")
+    result = subprocess.run(["snakemake", "demo", "-s", str(repo_root / "Snakefile"), "--directory", str(tmp_path),
+                             "--cores", "2", "--configfile", str(settings)], capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    rig = tmp_path / "results/demo/rig"
+    expressions = {path.stem for path in rig.glob("*.ply")} - {"neutral"}
+    assert len(expressions) >= 20 and {"jawOpen", "eyeBlink_L", "mouthFunnel"} <= expressions
+    with np.load(tmp_path / "results/demo/truth/corpus.npz") as truth:
+        frames = len(truth["weights"])
+        assert truth["vertices"].shape[1] == 26719
+    assert VideoReader(tmp_path / "results/demo/corpus.mp4").frame_count == frames

@@ -146,9 +146,10 @@ def find_blendshape_files(folder, neutral=None):
     if neutral is None:
         candidates = [path for path in meshes if path.stem.lower().startswith(("neutral", "generic_neutral_mesh"))]
         if len(candidates) != 1:
+            found = ": " + ", ".join(path.name for path in candidates) if candidates else ""
             raise InputError(folder, f"has {len(candidates)} neutral meshes (files named neutral* or "
-                                     f"generic_neutral_mesh*){': ' + ', '.join(p.name for p in candidates) if candidates else ''}",
-                             "keep exactly one neutral mesh in the folder")
+                                     f"generic_neutral_mesh*){found}",
+                             "keep exactly one neutral mesh in the folder, or pass neutral=")
         neutral = candidates[0]
     neutral = Path(neutral)
     if not neutral.is_absolute() and not neutral.exists():

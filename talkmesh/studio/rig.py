@@ -88,6 +88,32 @@ class Rig:
         return flat.reshape(len(weights), -1, 3)
 
 
+    def save(self, path):
+        """Everything but the identity as one .npz, so later jobs need not rebuild or reload the rig."""
+        from talkmesh.io.records import write_npz
+
+        arrays = {"neutral": self.neutral, "faces": self.faces, "shape_names": np.array(self.shape_names),
+                  "shape_offsets": np.stack(list(self.shapes.values())), "uv": self.uv, "part": self.part,
+                  "face_part": self.face_part, "feature_vertices": self.feature_vertices,
+                  "face_plane": self.face_plane, "region_names": np.array(list(self.regions)),
+                  "texture_count": np.int64(len(self.textures))}
+        arrays.update({f"region_{name}": ids for name, ids in self.regions.items()})
+        arrays.update({f"texture_{index}": texture for index, texture in enumerate(self.textures)})
+        write_npz(path, arrays)
+
+
+def load_rig(path):
+    """A rig written by :meth:`Rig.save`."""
+    with np.load(path) as data:
+        return Rig(neutral=data["neutral"], faces=data["faces"],
+                   shapes=dict(zip(data["shape_names"].tolist(), data["shape_offsets"])), uv=data["uv"],
+                   part=data["part"], face_part=data["face_part"],
+                   textures=[data[f"texture_{index}"] for index in range(int(data["texture_count"]))],
+                   feature_vertices=data["feature_vertices"],
+                   regions={name: data[f"region_{name}"] for name in data["region_names"].tolist()},
+                   face_plane=data["face_plane"])
+
+
 # --- meshing ------------------------------------------------------------------------------------------
 
 @njit(cache=True)

@@ -2,13 +2,9 @@
 
 from pathlib import Path
 
-from talkmesh import InputError
 from talkmesh.config import validate_config
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
-if config["demo"]["rig"] is not None:
-    raise InputError("config key demo.rig", "a real blendshape set as the demo rig is not built yet",
-                     "leave demo.rig null to use the procedural face (see the open issue on the studio)")
 
 DEMO = "results/demo"
 HELD_OUT = [f"heldout{number:02d}" for number in range(1, config["demo"]["held_out"] + 1)]

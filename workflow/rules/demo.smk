@@ -4,9 +4,11 @@
 rule demo_rig:
     """The face rig as example meshes: neutral, one PLY per ARKit-named expression, features, regions."""
     output:
-        directory(f"{DEMO}/rig"),
+        folder=directory(f"{DEMO}/rig"),
+        cache=f"{DEMO}/rig.npz",
     params:
         seed=config["demo"]["seed"],
+        rig=config["demo"]["rig"],
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -22,6 +24,8 @@ rule demo_rig:
 
 rule demo_record_corpus:
     """Speak the corpus sentences and perform them: audio, transcript, the user's 48 clicks, and the truth."""
+    input:
+        rig=f"{DEMO}/rig.npz",
     output:
         truth=f"{DEMO}/truth/corpus.npz",
         audio=f"{DEMO}/corpus.wav",
@@ -47,6 +51,8 @@ rule demo_record_corpus:
 
 rule demo_record_held_out:
     """Speak and perform one held-out sentence, never part of the corpus."""
+    input:
+        rig=f"{DEMO}/rig.npz",
     output:
         truth=f"{DEMO}/truth/heldout/{{held_out}}.npz",
         audio=f"{DEMO}/heldout/{{held_out}}/audio.wav",
@@ -72,6 +78,7 @@ rule demo_film_chunk:
     """Render one chunk of frames of a recording to H.264."""
     input:
         truth=demo_truth,
+        rig=f"{DEMO}/rig.npz",
     output:
         temp(f"{DEMO}/film/{{recording}}/{{chunk}}.mp4"),
     params:

@@ -6,7 +6,7 @@ from talkmesh.progress import Progress, to_log
 from talkmesh.studio import demo
 from talkmesh.studio.film import Filming
 from talkmesh.studio.performance import FPS, studio_camera
-from talkmesh.studio.rig import build_rig
+from talkmesh.studio.rig import load_rig
 
 with to_log(snakemake.log[0]):
     numba.set_num_threads(snakemake.threads)  # parallel chunks share the cores: no oversubscription
@@ -14,7 +14,7 @@ with to_log(snakemake.log[0]):
     performance = demo.load_performance(snakemake.input.truth)
     start, stop = demo.chunk_range(len(performance["weights"]), int(snakemake.wildcards.chunk), params.chunks)
     camera = studio_camera(*params.size)
-    filming = Filming(build_rig(params.seed), performance, camera, params.seed, params.supersample)
+    filming = Filming(load_rig(snakemake.input.rig), performance, camera, params.seed, params.supersample)
     progress = Progress(f"film {snakemake.wildcards.recording} frames {start}-{stop}", stop - start)
     with VideoWriter(snakemake.output[0], FPS, camera.size) as writer:
         for frame in filming.frames(start, stop):

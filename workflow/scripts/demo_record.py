@@ -2,11 +2,11 @@
 from talkmesh.progress import to_log
 from talkmesh.studio import demo
 from talkmesh.studio.performance import studio_camera
-from talkmesh.studio.rig import build_rig
+from talkmesh.studio.rig import load_rig
 
 with to_log(snakemake.log[0]) as log:
     params, output = snakemake.params, snakemake.output
-    rig = build_rig(params.seed)
+    rig = load_rig(snakemake.input.rig)
     camera = studio_camera(*params.size)
     if "held_out" in snakemake.wildcards.keys():
         number = int(snakemake.wildcards.held_out.removeprefix("heldout"))

@@ -1,0 +1,134 @@
+"""From tracked 2D points to targets for the mesh's 48 feature vertices (algorithms.md 4.2).
+
+Under a frontal orthographic view, a feature point's image displacement from the neutral (reference) frame
+is scaled into mesh units by the bounding-box ratio of its region (right eye, left eye, mouth, or the whole
+face), per axis, and added to the neutral feature vertex:
+
+    v_i(t) = v_i(0) + ( s_r,x * dP_i,x(t),  -s_r,y * dP_i,y(t),  0 ),    dP_i(t) = P_i(t) - P_i(0)
+
+with ``s_r = (w_r^M / w_r^I, h_r^M / h_r^I)`` the ratio of the region's box on the neutral mesh (x, y) to its
+box among the reference-frame points. The image y axis points down and the mesh's up, hence the sign. The
+ratios are computed once, on the neutral frame: per-frame boxes would collapse during blinks and mouth
+opening.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from talkmesh.errors import InputError
+from talkmesh.features import FACE, LEFT_EYE, MOUTH, RIGHT_EYE, feature_region
+
+REGIONS = {"right_eye": RIGHT_EYE, "left_eye": LEFT_EYE, "mouth": MOUTH, "face": FACE}
+
+
+def stabilize_points(points, homography):
+    """Undo head motion: map points of frame t back into frame 0 with the inverse of its homography.
+
+    Parameters
+    ----------
+    points : (..., 48, 2) float64
+        Image points of frame t (or (T, 48, 2) of T frames with ``homography`` (T, 3, 3)).
+    homography : (3, 3) or (T, 3, 3) float64
+        ``H[t]`` with ``p_t ~ H[t] @ p_0`` (as :mod:`talkmesh.stabilize` and the demo truth give it).
+
+    Returns
+    -------
+    ndarray, same shape as ``points``
+    """
+    points = np.asarray(points, np.float64)
+    inverse = np.linalg.inv(np.asarray(homography, np.float64))
+    homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+    mapped = np.einsum("...ij,...kj->...ki", inverse, homogeneous)
+    return mapped[..., :2] / mapped[..., 2:3]
+
+
+@dataclass(frozen=True)
+class FeatureMapping:
+    """Image-to-mesh mapping of the 48 feature points, fixed on the neutral frame.
+
+    Attributes
+    ----------
+    points0 : (48, 2) float64
+        Reference-frame image points (pixels, y down).
+    vertices0 : (48, 3) float64
+        Neutral-mesh feature vertices (mesh units, y up).
+    scale : (48, 2) float64
+        Per point, its region's (x, y) ratio of mesh units per pixel.
+    ratios : dict of str to (2,) float64
+        The four regions' ratios, by region name.
+    """
+
+    points0: np.ndarray
+    vertices0: np.ndarray
+    scale: np.ndarray
+    ratios: dict
+
+    @classmethod
+    def from_neutral(cls, points0, neutral_feature_vertices, isotropic=False):
+        """Compute the four regions' bounding-box ratios once.
+
+        Parameters
+        ----------
+        points0 : (48, 2) float
+            The tracked points on the reference frame, whose expression the neutral mesh shares.
+        neutral_feature_vertices : (48, 3) float
+            The neutral mesh's feature vertices, in tracking-point order.
+        isotropic : bool
+            One ratio per region (the mean of the width and height ratios) instead of one per axis.
+
+        Returns
+        -------
+        FeatureMapping
+
+        Raises
+        ------
+        InputError
+            If the shapes are wrong, a value is not finite, or a region's box is flat in the image.
+        """
+        points0 = np.asarray(points0, np.float64)
+        vertices0 = np.asarray(neutral_feature_vertices, np.float64)
+        if points0.shape != (48, 2) or not np.isfinite(points0).all():
+            raise InputError("tracking.points", f"reference points have shape {points0.shape} or are not finite",
+                             "give 48 finite [x, y] points")
+        if vertices0.shape != (48, 3) or not np.isfinite(vertices0).all():
+            raise InputError("meshes.feature_vertices", f"feature vertices have shape {vertices0.shape}, not (48, 3)",
+                             "list 48 vertex ids in tracking-point order")
+        ratios = {}
+        for name, ids in REGIONS.items():
+            image_box = np.ptp(points0[list(ids)], axis=0)
+            mesh_box = np.ptp(vertices0[list(ids), :2], axis=0)
+            if (image_box < 1e-6).any() or (mesh_box < 1e-12).any():
+                where = "tracking.points" if (image_box < 1e-6).any() else "meshes.feature_vertices"
+                raise InputError(where, f"the {name.replace('_', ' ')} points span a box of {image_box} px "
+                                        f"in the image and {mesh_box} on the mesh (a flat box has no scale)",
+                                 "check that the points and vertices are in tracking-point order and distinct")
+            ratio = mesh_box / image_box
+            ratios[name] = np.full(2, ratio.mean()) if isotropic else ratio
+        scale = np.stack([ratios[feature_region(i)] for i in range(48)])
+        return cls(points0=points0, vertices0=vertices0, scale=scale, ratios=ratios)
+
+    def targets(self, points, depth=False):
+        """Mesh-space targets of the feature vertices for tracked points.
+
+        Parameters
+        ----------
+        points : (48, 2) or (T, 48, 2) float
+            Tracked image points (pixels, y down), head motion already removed (see :func:`stabilize_points`).
+        depth : bool
+            Also return z, kept at the neutral mesh's value (algorithms.md 5.6, option B).
+
+        Returns
+        -------
+        (..., 48, 2) float64, or (..., 48, 3) with ``depth``
+            x, y (and z) in mesh units, y up.
+        """
+        points = np.asarray(points, np.float64)
+        if points.shape[-2:] != (48, 2):
+            raise ValueError(f"points must be (..., 48, 2), got {points.shape}")
+        delta = (points - self.points0) * self.scale
+        delta[..., 1] *= -1.0  # image y runs down, mesh y up
+        xy = self.vertices0[:, :2] + delta
+        if not depth:
+            return xy
+        z = np.broadcast_to(self.vertices0[:, 2], xy.shape[:-1])[..., None]
+        return np.concatenate([xy, z], axis=-1)
