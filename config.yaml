@@ -13,6 +13,12 @@ meshes:
 
 tracking:
   points: null       # the 48 points on the corpus reference frame; null uses results/demo/points.json
+  corrections: {}    # keyframe corrections per video name: {name: {frame: [[x, y] x 48]}}
+
+meshik:
+  space: nonlinear   # feature space of the example meshes: linear or nonlinear
+  depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
+  smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}

@@ -49,9 +49,15 @@ PHONES = frozenset(
     "AA AE AH AO AW AY B CH D DH EH ER EY F G HH IH IY JH K L M N NG OW OY P R S SH T TH UH UW V W Y Z ZH".split())
 """The ARPAbet phones of the acoustic model (silence aside), without stress digits."""
 
-# Dither (int16 units): exact digital silence between sentences makes pocketsphinx lose the
-# grammar's final state on long files; a fixed-seed noise floor keeps results reproducible.
-_DITHER_LSB = 2.0
+# Noise floor added to the audio (int16 units, fixed seed so results are reproducible). Exact digital
+# silence between sentences makes pocketsphinx lose the grammar's final state on long files, and
+# synthetic speech (espeak-ng) renders stop closures as digital silence, unlike any recording the
+# acoustic model was trained on: with a 2-LSB floor it gives a closure to the neighbouring phone
+# ("at the": the T's closure went to DH, 60-70 ms early). 32 LSB (-60 dBFS, a quiet room) is below
+# the noise of real recordings. On the demo's 40 corpus sentences (espeak wav) it raised word boundaries
+# within 40 ms from 94.0 % to 96.2 % (8 LSB: 94.9 %, 16: 95.3 %, 64: 96.4 %); 95.9 % through the
+# corpus video's audio.
+_DITHER_LSB = 32.0
 _DITHER_SEED = 0
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")

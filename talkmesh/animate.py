@@ -2,14 +2,19 @@
 from pathlib import Path
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
-from talkmesh.constraints import FeatureMapping
+from talkmesh.constraints import FeatureMapping, stabilize_points
 from talkmesh.errors import InputError
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import write_npz
+from talkmesh.io.video import VideoReader
 from talkmesh.meshes import check_vertex_ids, load_examples, read_vertex_ids, simplify_examples
 from talkmesh.meshik import MeshIK
 from talkmesh.progress import Progress
+from talkmesh.stabilize import estimate_head_motion, scale_homographies
+from talkmesh.track import load_points, track_points
 
 
 def prepare_examples(source, feature_vertices_path, out_path, reference=None, simplify_to=None):
@@ -64,17 +69,84 @@ def animate(prepared, points, out_folder, space="nonlinear", depth="blend", smoo
         raise InputError(where, f"must be finite (T, 48, 2) points, got {points.shape}", "rerun the track rule")
     vertices, faces, handles = prepared["vertices"], prepared["faces"], prepared["handles"]
     reference = int(prepared["reference"])
-    solver = MeshIK(list(vertices), faces, handles, reference=reference, space=space, depth=depth,
-                    smoothing=smoothing)
+    solved, solved_faces, solved_handles = _handle_components(len(vertices[0]), faces, handles)
+    solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
+                    depth=depth, smoothing=smoothing)
+    offsets = vertices - vertices[reference]
     mapping = FeatureMapping.from_neutral(points[0], vertices[reference][handles])
     out_folder = Path(out_folder)
     out_folder.mkdir(parents=True, exist_ok=True)
     weights = []
     progress = Progress(f"meshik {out_folder.parent.name}", len(points))
     for frame, frame_points in enumerate(points):
-        mesh = solver.solve(mapping.targets(frame_points))
+        solution = solver.solve(mapping.targets(frame_points))
+        frame_weights = np.array(solver.weights, dtype=np.float64)
+        # parts no handle reaches (eyeballs, teeth, tongue) follow the example blend of the solved weights
+        blend = frame_weights.copy()
+        blend[reference] = 0.0
+        mesh = vertices[reference] + np.tensordot(blend, offsets, axes=1)
+        mesh[solved] = solution
         write_ply(out_folder / f"{frame:06d}.ply", mesh, faces)
-        weights.append(np.array(solver.weights, dtype=np.float64))
+        weights.append(frame_weights)
         progress.update()
     progress.close()
     return np.array(weights)
+
+
+def _handle_components(vertex_count, faces, handles):
+    """The vertices of the mesh's connected parts that hold a handle, and faces and handles renumbered to them.
+
+    Returns
+    -------
+    vertices : (s,) int64
+    faces : (f, 3) int64
+    handles : (h,) int64
+    """
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(vertex_count, vertex_count))
+    _, component = connected_components(graph, directed=False)
+    keep = np.isin(component, component[handles])
+    renumber = -np.ones(vertex_count, np.int64)
+    renumber[keep] = np.arange(keep.sum())
+    kept_faces = renumber[faces[keep[faces].all(axis=1)]]
+    return np.flatnonzero(keep), kept_faces, renumber[handles]
+
+
+def track_video(video_path, out_path, points_path=None, reference_video=None, reference_points_path=None,
+                corrections=None, analysis_size=(320, 240)):
+    """Track the 48 points through a video and remove its head motion.
+
+    The first frame's points come from ``points_path``, or are carried over from a reference frame whose
+    points are known (the corpus's first frame and the user's clicks) by tracking from it to this video's
+    first frame. Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
+    motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
+    video's size, ``flags`` and ``fb_error_px``.
+    """
+    reader = VideoReader(video_path)
+    first = next(iter(reader))[2]
+    if points_path is not None:
+        initial = load_points(points_path)
+    else:
+        initial = carry_points_over(reference_video, reference_points_path, first, video_path)
+    keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
+    result = track_points(VideoReader(video_path), initial, corrections=keys or None, name=str(video_path))
+    frames = (frame for _, _, frame in VideoReader(video_path))
+    motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
+                                  source=str(video_path))
+    homographies = scale_homographies(motion.homographies, analysis_size, reader.size)
+    write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
+                         "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
+                         "fps": np.float64(reader.fps)})
+
+
+def carry_points_over(reference_video, reference_points_path, frame, video_path):
+    """The reference frame's 48 points moved onto ``frame`` by tracking from one to the other. (48, 2)"""
+    if reference_video is None or reference_points_path is None:
+        raise InputError(video_path, "has no points for its first frame",
+                         "give drive.<name>.points, a JSON file with the 48 points of its first frame")
+    reference = next(iter(VideoReader(reference_video)))[2]
+    if reference.shape != frame.shape:
+        raise InputError(video_path, f"is {frame.shape[1]}x{frame.shape[0]}, the corpus {reference.shape[1]}x"
+                         f"{reference.shape[0]}, so the corpus points cannot be carried over",
+                         "give drive.<name>.points, a JSON file with the 48 points of its first frame")
+    return track_points([reference, frame], load_points(reference_points_path), name=str(video_path)).points[1]

@@ -52,3 +52,43 @@ def flow_metrics(mouth_path, flows):
             "warp_back_residual_p95_grey": float(np.percentile(warped, 95)),
             "no_flow_residual_mean_grey": float(unwarped.mean()), "frames": int(len(warped)),
             "mouth_width_px": int(flows.shape[2]), "mouth_height_px": int(flows.shape[1])}
+
+
+def track_metrics(points, true_points):
+    """Tracking error against the true image points: mean, 95th percentile, as px and % of the inter-ocular
+    distance, per-region means, and the drift trend (slope of the per-frame mean error, px per 100 frames)."""
+    from talkmesh.features import EYE_OUTER_CORNERS, INNER_LIP
+
+    error = np.linalg.norm(np.asarray(points) - np.asarray(true_points), axis=-1)  # (T, 48)
+    interocular = np.linalg.norm(true_points[0, EYE_OUTER_CORNERS[0]] - true_points[0, EYE_OUTER_CORNERS[1]])
+    per_frame = error.mean(axis=1)
+    slope = np.polyfit(np.arange(len(per_frame)), per_frame, 1)[0] if len(per_frame) > 1 else 0.0
+    others = np.setdiff1d(np.arange(48), INNER_LIP)
+    return {"point_error_mean_px": float(error.mean()), "point_error_p95_px": float(np.percentile(error, 95)),
+            "point_error_mean_percent_iod": float(100 * error.mean() / interocular),
+            "inner_lip_error_mean_px": float(error[:, INNER_LIP].mean()),
+            "other_points_error_mean_px": float(error[:, others].mean()),
+            "drift_px_per_100_frames": float(100 * slope), "frames": int(len(error))}
+
+
+def face_width(neutral, face_ids):
+    """The width (x extent) of the face region of the neutral mesh."""
+    return float(np.ptp(neutral[face_ids, 0]))
+
+
+def lip_vertex_error(meshes, true_meshes, lip_ids, width):
+    """Mean over frames of the largest lip-vertex distance, as % of the face width. meshes (T, n, 3)."""
+    distance = np.linalg.norm(np.asarray(meshes)[:, lip_ids] - np.asarray(true_meshes)[:, lip_ids], axis=-1)
+    return float(100 * distance.max(axis=1).mean() / width)
+
+
+def mesh_metrics(meshes, true_meshes, neutral, regions):
+    """End-to-end mesh error of an animation against the truth, beside the neutral-face baseline."""
+    width = face_width(neutral, regions["face"])
+    lips, face = regions["lips"], regions["face"]
+    still = np.repeat(neutral[None], len(true_meshes), axis=0)
+    mean_error = np.linalg.norm(np.asarray(meshes)[:, face] - true_meshes[:, face], axis=-1).mean()
+    return {"lip_vertex_error_percent": lip_vertex_error(meshes, true_meshes, lips, width),
+            "neutral_baseline_lip_vertex_error_percent": lip_vertex_error(still, true_meshes, lips, width),
+            "face_vertex_error_mean_percent": float(100 * mean_error / width),
+            "face_width_cm": width, "frames": int(len(meshes))}

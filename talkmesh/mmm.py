@@ -416,8 +416,10 @@ def build_model(mouth_frames, flows, n_prototypes=46, train_frames=None, mouth_b
     mask = mouth_mask((width, height))
     prototype_flows, kinds, errors = [np.zeros((height, width, 2), np.float32)], ["reference"], [0.0]
     progress = Progress("mmm build: prototype flows", len(prototype_frames) - 1)
+    # fetch the direct flows in frame order, so chunk files are read once each
+    direct_flows = {frame: np.array(flow_source[frame], np.float32) for frame in sorted(prototype_frames[1:])}
     for frame in prototype_frames[1:]:
-        direct = np.asarray(flow_source[frame], np.float32)
+        direct = direct_flows[frame]
         direct_error = _warp_back_error(reference, images[frame], direct, mask)
         chain = concatenate_flows([images[node] for node in paths[frame]], method=flow_method)
         chain_error = _warp_back_error(reference, images[frame], chain, mask)
@@ -617,7 +619,7 @@ def _bilinear(field, x, y, channel):
             + fy * ((1 - fx) * field[y1, x0, channel] + fx * field[y1, x1, channel]))
 
 
-@numba.njit(cache=True, fastmath=True, parallel=True)
+@numba.njit(cache=True, fastmath=True)
 def _invert_flow(flow_field, iterations):
     """``B`` with ``s = p + C(p)`` for ``p = s + B(s)``, by damped Newton steps on ``p + C(p) - s = 0``.
 
@@ -627,7 +629,7 @@ def _invert_flow(flow_field, iterations):
     height, width = flow_field.shape[0], flow_field.shape[1]
     inverse = np.empty_like(flow_field)
     step_size = 0.5
-    for y in numba.prange(height):
+    for y in range(height):
         for x in range(width):
             px = x - _bilinear(flow_field, x, y, 0)
             py = y - _bilinear(flow_field, x, y, 1)
@@ -666,9 +668,14 @@ def _corner(size, coordinate):
 
 
 @numba.njit(cache=True, fastmath=True, parallel=True)
-def _warp_and_blend(inverse, flows, images, weights, active, out):
-    """``out(s) = sum_i w_i I_i(p + C_i(p))`` with ``p = s + B(s)``: every prototype warped, blended."""
-    height, width = out.shape[0], out.shape[1]
+def _warp_and_blend(inverse, flows, images, weights, out):
+    """``out(s) = sum_i w_i I_i(p + C_i(p))`` with ``p = s + B(s)``: every prototype warped, blended.
+
+    ``flows`` (h, w, N, 2) float32 and ``images`` (h, w, N, 3) uint8 are pixel-major, so that the N samples
+    of one output pixel are near one another in memory (3x faster than prototype-major here); ``weights``
+    (N,) already include the 1/255 of the uint8 images.
+    """
+    height, width, count = out.shape[0], out.shape[1], flows.shape[2]
     wide, tall = min(1, width - 1), min(1, height - 1)
     for y in numba.prange(height):
         for x in range(width):
@@ -677,50 +684,71 @@ def _warp_and_blend(inverse, flows, images, weights, active, out):
             y0, fy = _corner(height, py)
             w00, w01, w10, w11 = (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy
             r, g, b = 0.0, 0.0, 0.0
-            for i in active:
-                qx = px + (w00 * flows[i, y0, x0, 0] + w01 * flows[i, y0, x0 + wide, 0]
-                           + w10 * flows[i, y0 + tall, x0, 0] + w11 * flows[i, y0 + tall, x0 + wide, 0])
-                qy = py + (w00 * flows[i, y0, x0, 1] + w01 * flows[i, y0, x0 + wide, 1]
-                           + w10 * flows[i, y0 + tall, x0, 1] + w11 * flows[i, y0 + tall, x0 + wide, 1])
+            for i in range(count):
+                weight = weights[i]
+                if weight == 0.0:
+                    continue
+                qx = px + (w00 * flows[y0, x0, i, 0] + w01 * flows[y0, x0 + wide, i, 0]
+                           + w10 * flows[y0 + tall, x0, i, 0] + w11 * flows[y0 + tall, x0 + wide, i, 0])
+                qy = py + (w00 * flows[y0, x0, i, 1] + w01 * flows[y0, x0 + wide, i, 1]
+                           + w10 * flows[y0 + tall, x0, i, 1] + w11 * flows[y0 + tall, x0 + wide, i, 1])
                 u0, gx = _corner(width, qx)
                 v0, gy = _corner(height, qy)
-                weight = weights[i]
                 a00, a01 = weight * (1 - gx) * (1 - gy), weight * gx * (1 - gy)
                 a10, a11 = weight * (1 - gx) * gy, weight * gx * gy
-                r += (a00 * images[i, v0, u0, 0] + a01 * images[i, v0, u0 + wide, 0]
-                      + a10 * images[i, v0 + tall, u0, 0] + a11 * images[i, v0 + tall, u0 + wide, 0])
-                g += (a00 * images[i, v0, u0, 1] + a01 * images[i, v0, u0 + wide, 1]
-                      + a10 * images[i, v0 + tall, u0, 1] + a11 * images[i, v0 + tall, u0 + wide, 1])
-                b += (a00 * images[i, v0, u0, 2] + a01 * images[i, v0, u0 + wide, 2]
-                      + a10 * images[i, v0 + tall, u0, 2] + a11 * images[i, v0 + tall, u0 + wide, 2])
+                r += (a00 * images[v0, u0, i, 0] + a01 * images[v0, u0 + wide, i, 0]
+                      + a10 * images[v0 + tall, u0, i, 0] + a11 * images[v0 + tall, u0 + wide, i, 0])
+                g += (a00 * images[v0, u0, i, 1] + a01 * images[v0, u0 + wide, i, 1]
+                      + a10 * images[v0 + tall, u0, i, 1] + a11 * images[v0 + tall, u0 + wide, i, 1])
+                b += (a00 * images[v0, u0, i, 2] + a01 * images[v0, u0 + wide, i, 2]
+                      + a10 * images[v0 + tall, u0, i, 2] + a11 * images[v0 + tall, u0 + wide, i, 2])
             out[y, x, 0] = r
             out[y, x, 1] = g
             out[y, x, 2] = b
 
 
-@numba.njit(cache=True, fastmath=True, parallel=True)
+@numba.njit(cache=True, fastmath=True)
 def _warp_each(inverse, flows, images, out):
-    """``out[i](s) = I_i(p + C_i(p))`` with ``p = s + B(s)``, every prototype."""
-    count, height, width = images.shape[0], out.shape[1], out.shape[2]
+    """``out[s, c, i] = I_i(p + C_i(p))[c] / 255`` with ``p = s + B(s)``: every prototype, pixel-major.
+
+    Serial: the analysis runs in parallel over frame chunks instead (many short parallel regions per frame
+    stall on a shared machine, and compile slowly).
+
+    ``out`` is (h, w, 3, N) float32, so that rows of pixels are the analysis's design matrix as they stand.
+    """
+    height, width, count = out.shape[0], out.shape[1], out.shape[3]
     wide, tall = min(1, width - 1), min(1, height - 1)
-    for row in numba.prange(count * height):
-        i, y = row // height, row % height
+    scale = np.float32(1.0 / 255.0)
+    for y in range(height):
         for x in range(width):
             px, py = x + inverse[y, x, 0], y + inverse[y, x, 1]
             x0, fx = _corner(width, px)
             y0, fy = _corner(height, py)
             w00, w01, w10, w11 = (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy
-            qx = px + (w00 * flows[i, y0, x0, 0] + w01 * flows[i, y0, x0 + wide, 0]
-                       + w10 * flows[i, y0 + tall, x0, 0] + w11 * flows[i, y0 + tall, x0 + wide, 0])
-            qy = py + (w00 * flows[i, y0, x0, 1] + w01 * flows[i, y0, x0 + wide, 1]
-                       + w10 * flows[i, y0 + tall, x0, 1] + w11 * flows[i, y0 + tall, x0 + wide, 1])
-            u0, gx = _corner(width, qx)
-            v0, gy = _corner(height, qy)
-            a00, a01, a10, a11 = (1 - gx) * (1 - gy), gx * (1 - gy), (1 - gx) * gy, gx * gy
-            for channel in range(3):
-                out[i, y, x, channel] = (a00 * images[i, v0, u0, channel] + a01 * images[i, v0, u0 + wide, channel]
-                                         + a10 * images[i, v0 + tall, u0, channel]
-                                         + a11 * images[i, v0 + tall, u0 + wide, channel])
+            for i in range(count):
+                qx = px + (w00 * flows[y0, x0, i, 0] + w01 * flows[y0, x0 + wide, i, 0]
+                           + w10 * flows[y0 + tall, x0, i, 0] + w11 * flows[y0 + tall, x0 + wide, i, 0])
+                qy = py + (w00 * flows[y0, x0, i, 1] + w01 * flows[y0, x0 + wide, i, 1]
+                           + w10 * flows[y0 + tall, x0, i, 1] + w11 * flows[y0 + tall, x0 + wide, i, 1])
+                u0, gx = _corner(width, qx)
+                v0, gy = _corner(height, qy)
+                a00, a01 = scale * (1 - gx) * (1 - gy), scale * gx * (1 - gy)
+                a10, a11 = scale * (1 - gx) * gy, scale * gx * gy
+                for channel in range(3):
+                    out[y, x, channel, i] = (a00 * images[v0, u0, i, channel]
+                                             + a01 * images[v0, u0 + wide, i, channel]
+                                             + a10 * images[v0 + tall, u0, i, channel]
+                                             + a11 * images[v0 + tall, u0 + wide, i, channel])
+
+
+def _synthesis_arrays(model):
+    """Pixel-major flows (h, w, N, 2) float32 and uint8 images (h, w, N, 3), made once per model."""
+    cache = model.__dict__.get("_synthesis_cache")
+    if cache is None:
+        flows = np.ascontiguousarray(model.prototype_flows.transpose(1, 2, 0, 3), dtype=np.float32)
+        images = np.ascontiguousarray(to_uint8_image(model.prototype_images).transpose(1, 2, 0, 3))
+        cache = model.__dict__["_synthesis_cache"] = (flows, images)
+    return cache
 
 
 def synthetic_flow(model, alpha):
@@ -762,9 +790,10 @@ def synthesize(model, alpha, beta, method="backward", inverse_iterations=10, wei
     if method != "backward":
         raise ValueError(f"unknown synthesis method {method!r}; use 'backward' or 'forward'")
     inverse = _invert_flow(flow_field, int(inverse_iterations))
-    active = np.flatnonzero(np.abs(weights) > weight_threshold).astype(np.int64)
+    weights = np.where(np.abs(weights) > weight_threshold, weights / 255.0, 0.0).astype(np.float32)
+    flows, images = _synthesis_arrays(model)
     out = np.empty(model.prototype_images.shape[1:], np.float32)
-    _warp_and_blend(inverse, model.prototype_flows, model.prototype_images, weights.astype(np.float32), active, out)
+    _warp_and_blend(inverse, flows, images, weights, out)
     return out
 
 
@@ -894,7 +923,12 @@ class AnalysisResult:
 
 
 class _Analyzer:
-    """Precomputed pieces for fitting many frames."""
+    """Precomputed pieces for fitting many frames with one model.
+
+    The fit works in float32 with one BLAS-friendly normal-equation product per iteration; it is meant to
+    run one frame per core (chunks in parallel), with a single-threaded BLAS (``OPENBLAS_NUM_THREADS=1``):
+    a multi-threaded BLAS on these small products is several times slower on a loaded machine.
+    """
 
     def __init__(self, model, prior, iterations, inverse_iterations):
         self.model = model
@@ -902,105 +936,109 @@ class _Analyzer:
         self.iterations = int(iterations)
         self.inverse_iterations = int(inverse_iterations)
         width, height = model.size
-        self.mask = model.mask
         self.mask_index = np.flatnonzero(model.mask.ravel())
         masked_flow = model.shape_basis.reshape(height * width, 2, -1)[self.mask_index].reshape(
             -1, model.shape_dimensions).astype(np.float64)
         self.masked_shape_mean = model.shape_mean.reshape(height * width, 2)[self.mask_index].ravel()
         self.flow_projector = np.linalg.pinv(masked_flow)
-        self.shape_basis_image = model.shape_basis.reshape(height, width, 2 * model.shape_dimensions)
-        self.prior_scale = 1.0 / np.maximum(model.parameter_scale, 1e-12)
+        basis = model.shape_basis.reshape(height, width, 2 * model.shape_dimensions)
+        # cv2.remap takes at most 4 channels per call: split once, contiguous
+        self.shape_basis_parts = [np.ascontiguousarray(basis[..., c:c + 4]) for c in range(0, basis.shape[2], 4)]
+        self.texture_to_weights = model.texture_to_weights.astype(np.float32)
+        # prior: sum_k prior * (x_k / scale_k)^2, scale the coordinate's spread over the prototypes
+        self.prior_weights = self.prior / np.maximum(model.parameter_scale, 1e-12) ** 2
 
-    def start(self, frame, flow_field):
+    def target(self, frame):
+        width, height = self.model.size
+        return to_float_image(frame).reshape(height * width, 3)[self.mask_index].ravel()
+
+    def start(self, target, flow_field):
+        """Shape from projecting the corpus flow, then texture by linear least squares (3.5 steps 1-2)."""
         model = self.model
         width, height = model.size
         masked = np.asarray(flow_field, np.float64).reshape(height * width, 2)[self.mask_index].ravel()
         alpha = self.flow_projector @ (masked - self.masked_shape_mean)
-        warped, _ = self.warped_prototypes(alpha)
-        target = frame.reshape(height * width, 3)[self.mask_index].ravel()
-        design = warped @ model.texture_to_weights
+        warped, _, _ = self.warped_prototypes(alpha)
+        design = warped @ self.texture_to_weights
         offset = warped.sum(1) / model.prototype_count
-        beta = np.linalg.lstsq(design, target - offset, rcond=None)[0]
+        normal = (design.T @ design).astype(np.float64) + np.diag(self.prior_weights[model.shape_dimensions:])
+        beta = np.linalg.solve(normal, (design.T @ (target - offset)).astype(np.float64))
         return np.concatenate([alpha, beta])
 
     def warped_prototypes(self, alpha):
-        """(3 * masked pixels, N) warped prototypes, and the inverse flow (h, w, 2)."""
+        """(3 * masked pixels, N) float32 warped prototypes; the inverse flow; all pixels (h, w, 3, N)."""
         model = self.model
-        flow_field = synthetic_flow(model, alpha)
-        inverse = _invert_flow(flow_field, self.inverse_iterations)
-        out = np.empty(model.prototype_images.shape, np.float32)
-        _warp_each(inverse, model.prototype_flows, model.prototype_images, out)
-        count = model.prototype_count
-        warped = out.reshape(count, -1, 3)[:, self.mask_index].reshape(count, -1).T
-        return warped.astype(np.float64), (inverse, out)
+        width, height = model.size
+        inverse = _invert_flow(synthetic_flow(model, alpha), self.inverse_iterations)
+        flows, images = _synthesis_arrays(model)
+        full = np.empty((height, width, 3, model.prototype_count), np.float32)
+        _warp_each(inverse, flows, images, full)
+        warped = full.reshape(height * width, -1)[self.mask_index].reshape(-1, model.prototype_count)
+        return warped, inverse, full
 
-    def residual_and_jacobian(self, parameters, target, with_jacobian=True):
+    def evaluate(self, parameters, target):
+        """Residual (3 * masked pixels,) float32 and Jacobian (3 * masked pixels, Ks + Kt) float32."""
         model = self.model
         width, height = model.size
         alpha, beta = model.split(parameters)
-        warped, (inverse, full) = self.warped_prototypes(alpha)
-        weights = model.texture_weights(beta)
-        synthetic = warped @ weights
-        residual = synthetic - target
-        if not with_jacobian:
-            return residual, None, None
-        image = np.tensordot(weights.astype(np.float32), full, axes=(0, 0))
-        gradient_x = cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=1) * 0.5
-        gradient_y = cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=1) * 0.5
+        warped, inverse, full = self.warped_prototypes(alpha)
+        weights = model.texture_weights(beta).astype(np.float32)
+        residual = warped @ weights - target
+        # d I^s / d alpha_k (s) = -grad I^s(s) . U_k(p), p the reference point of s: the synthetic texture
+        # moves with the synthetic flow.
+        image = full @ weights
+        gradient_x = cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=1, scale=0.5).reshape(height * width, 3)
+        gradient_y = cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=1, scale=0.5).reshape(height * width, 3)
         map_x, map_y = flowlib.sampling_maps(inverse)
-        basis = _remap_channels(self.shape_basis_image, map_x, map_y)
-        basis = basis.reshape(height * width, 2, -1)[self.mask_index]
-        gx = gradient_x.reshape(height * width, 3)[self.mask_index]
-        gy = gradient_y.reshape(height * width, 3)[self.mask_index]
-        shape_columns = -(gx[:, :, None] * basis[:, None, 0, :] + gy[:, :, None] * basis[:, None, 1, :])
-        shape_columns = shape_columns.reshape(-1, model.shape_dimensions)
-        texture_columns = warped @ model.texture_to_weights
-        return residual, np.hstack([shape_columns.astype(np.float64), texture_columns]), synthetic
+        basis = _remap_parts(self.shape_basis_parts, map_x, map_y).reshape(height * width, 2, -1)
+        basis = basis[self.mask_index]
+        gx, gy = gradient_x[self.mask_index], gradient_y[self.mask_index]
+        jacobian = np.empty((len(residual), model.dimensions), np.float32)
+        shape_part = jacobian[:, :model.shape_dimensions].reshape(len(self.mask_index), 3, -1)
+        np.multiply(gx[:, :, None], basis[:, None, 0, :], out=shape_part)
+        shape_part += gy[:, :, None] * basis[:, None, 1, :]
+        np.negative(shape_part, out=shape_part)
+        jacobian[:, :model.shape_dimensions] = shape_part.reshape(len(residual), -1)
+        jacobian[:, model.shape_dimensions:] = warped @ self.texture_to_weights
+        return residual, jacobian
+
+    def cost(self, residual, parameters):
+        return float(residual @ residual) + float(parameters @ (self.prior_weights * parameters))
 
     def fit(self, frame, flow_field):
-        model = self.model
-        width, height = model.size
-        frame = to_float_image(frame)
-        target = frame.reshape(height * width, 3)[self.mask_index].ravel().astype(np.float64)
-        parameters = self.start(frame, flow_field)
-        prior = self.prior * self.prior_scale ** 2
-        residual, jacobian, _ = self.residual_and_jacobian(parameters, target)
-        cost = residual @ residual + parameters @ (prior * parameters)
-        damping = None
+        """``(parameters (Ks + Kt,) float64, PSNR dB in the mask)`` of one crop, by Levenberg-Marquardt."""
+        target = self.target(frame)
+        parameters = self.start(target, flow_field)
+        residual, jacobian = self.evaluate(parameters, target)
+        cost, damping = self.cost(residual, parameters), 1e-3
         for _ in range(self.iterations):
-            normal = jacobian.T @ jacobian + np.diag(prior)
-            gradient = jacobian.T @ residual + prior * parameters
-            diagonal = np.diag(normal).copy()
-            if damping is None:
-                damping = 1e-3
-            improved = False
+            normal = (jacobian.T @ jacobian).astype(np.float64) + np.diag(self.prior_weights)
+            gradient = (jacobian.T @ residual).astype(np.float64) + self.prior_weights * parameters
+            diagonal = np.diag(normal).copy() + 1e-12
+            accepted = False
             for _ in range(4):
-                step = np.linalg.solve(normal + damping * np.diag(diagonal + 1e-12), -gradient)
-                trial = parameters + step
-                trial_residual, trial_jacobian, _ = self.residual_and_jacobian(trial, target)
-                trial_cost = trial_residual @ trial_residual + trial @ (prior * trial)
+                trial = parameters + np.linalg.solve(normal + damping * np.diag(diagonal), -gradient)
+                trial_residual, trial_jacobian = self.evaluate(trial, target)
+                trial_cost = self.cost(trial_residual, trial)
                 if trial_cost < cost:
-                    parameters, residual, jacobian = trial, trial_residual, trial_jacobian
-                    relative = (cost - trial_cost) / max(cost, 1e-30)
-                    cost, damping, improved = trial_cost, damping / 3, True
+                    gain = (cost - trial_cost) / max(cost, 1e-30)
+                    parameters, residual, jacobian, cost = trial, trial_residual, trial_jacobian, trial_cost
+                    damping, accepted = damping / 3, True
                     break
                 damping *= 4
-            if not improved or relative < 1e-4:
+            if not accepted or gain < 1e-3:
                 break
         mse = float(residual @ residual) / len(residual)
         return parameters, (float("inf") if mse == 0 else 10 * np.log10(1 / mse))
 
 
-def _remap_channels(image, map_x, map_y):
-    """`cv2.remap` of an image with any number of channels (OpenCV takes at most 4 per call here)."""
-    channels = image.shape[2]
-    parts = [cv2.remap(np.ascontiguousarray(image[..., c:c + 4]), map_x, map_y, cv2.INTER_LINEAR,
-                       borderMode=cv2.BORDER_REPLICATE) for c in range(0, channels, 4)]
-    parts = [part[..., None] if part.ndim == 2 else part for part in parts]
-    return np.concatenate(parts, axis=2)
+def _remap_parts(parts, map_x, map_y):
+    """`cv2.remap` of a many-channel image given as contiguous parts of at most 4 channels, concatenated."""
+    out = [cv2.remap(part, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) for part in parts]
+    return np.concatenate([part[..., None] if part.ndim == 2 else part for part in out], axis=2)
 
 
-def analyze(model, frame, flow_field, prior=1e-3, iterations=15, inverse_iterations=10):
+def analyze(model, frame, flow_field, prior=1e-3, iterations=8, inverse_iterations=10):
     """Shape and texture coordinates that reproduce one mouth crop.
 
     Parameters
@@ -1025,7 +1063,7 @@ def analyze(model, frame, flow_field, prior=1e-3, iterations=15, inverse_iterati
     return model.split(parameters)
 
 
-def analyze_frames(model, mouth_frames, flows, start=0, stop=None, prior=1e-3, iterations=15,
+def analyze_frames(model, mouth_frames, flows, start=0, stop=None, prior=1e-3, iterations=8,
                    inverse_iterations=10):
     """Analyze a range of corpus frames (a chunk), streamed.
 

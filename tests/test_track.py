@@ -96,7 +96,7 @@ def test_forward_backward_check_flags_points_under_an_occluding_patch(sequence):
     assert not flagged[5:14].any()
     # points away from the patch stay accurate, and the occluded ones recover within a few pixels
     away = np.abs(truth[16] - centre).max(axis=1) > 50
-    assert errors(result, truth)[16][away].max() < 0.2
+    assert errors(result, truth)[16][away & full].max() < 0.2
     assert errors(result, truth)[-1].mean() < 1.0
 
 

@@ -77,6 +77,47 @@ def final_targets(wildcards=None):
     wherever there is ground truth, and the alignment of every utterance."""
     targets = flow_chunk_files() + ["results/corpus/alignment.TextGrid"]
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
+    targets += [f"results/drive/{name}/meshes" for name in DRIVE]
     if USING_DEMO:
-        targets += rules.demo.input + ["results/metrics/align.json"]
+        targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json"]
     return targets
+
+
+# --- meshes and drive videos ------------------------------------------------------------------------
+
+EXAMPLES = config["meshes"]["examples"] or f"{DEMO}/rig"
+
+
+def example_inputs(wildcards=None):
+    """The example meshes (a folder, glob or file list) and, when configured, the feature-vertex file;
+    the demo rig's folder holds its own feature_vertices.json."""
+    inputs = {"examples": EXAMPLES}
+    if config["meshes"]["feature_vertices"]:
+        inputs["feature_vertices"] = config["meshes"]["feature_vertices"]
+    return inputs
+CORPUS_POINTS = config["tracking"]["points"] or f"{DEMO}/points.json"
+
+
+def demo_drive():
+    """With the demo, its held-out sentences' true renders are driven too: tracking and MeshIK measured alone."""
+    return {name: {"video": f"{DEMO}/heldout/{name}/video.mp4", "points": None} for name in HELD_OUT}
+
+
+DRIVE = config["drive"] or (demo_drive() if USING_DEMO else {})
+
+
+def drive_video(wildcards):
+    return DRIVE[wildcards.name]["video"]
+
+
+def drive_points(wildcards):
+    """The drive video's own first-frame points, or the corpus reference frame and its points to carry over."""
+    points = DRIVE[wildcards.name].get("points")
+    if points:
+        return {"points": points}
+    return {"reference_points": CORPUS_POINTS, "reference_video": CORPUS_VIDEO}
+
+
+def drive_corrections(wildcards):
+    """Keyframe corrections of one drive video: {frame: points}."""
+    return config["tracking"]["corrections"].get(wildcards.name, {})

@@ -22,3 +22,41 @@ rule metrics_corpus:
         mem_mb=3000,
     script:
         "../scripts/metrics_corpus.py"
+
+
+rule metrics_drive:
+    """Tracking and MeshIK on a demo held-out render, against the true points and meshes."""
+    input:
+        truth=f"{DEMO}/truth/heldout/{{name}}.npz",
+        track="results/drive/{name}/track.npz",
+        meshes="results/drive/{name}/meshes",
+        rig=f"{DEMO}/rig",
+    output:
+        "results/drive/{name}/metrics.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_drive/{name}.log",
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/metrics_drive.py"
+
+
+rule metrics_drive_summary:
+    """Tracking and MeshIK measures over all the demo's held-out renders."""
+    input:
+        expand("results/drive/{name}/metrics.json", name=HELD_OUT),
+    output:
+        track="results/metrics/track.json",
+        meshik="results/metrics/meshik.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_drive_summary.log",
+    threads: 1
+    resources:
+        mem_mb=200,
+    script:
+        "../scripts/metrics_summary.py"

@@ -22,6 +22,23 @@ properties:
     additionalProperties: false
     properties:
       points: {type: ["string", "null"]}
+      corrections:
+        type: object
+        additionalProperties:
+          type: object
+          propertyNames: {pattern: "^[0-9]+$"}
+          additionalProperties:
+            type: array
+            minItems: 48
+            maxItems: 48
+            items: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+  meshik:
+    type: object
+    additionalProperties: false
+    properties:
+      space: {enum: [linear, nonlinear]}
+      depth: {enum: [blend, free]}
+      smoothing: {type: number, minimum: 0, maximum: 1}
   utterances:
     type: object
     propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
@@ -72,4 +89,4 @@ properties:
       rig: {type: ["string", "null"]}
       supersample: {type: integer, minimum: 1, maximum: 4}
       film_chunks: {type: integer, minimum: 1, maximum: 256}
-required: [corpus, meshes, tracking, utterances, drive, stabilize, flow, demo]
+required: [corpus, meshes, tracking, meshik, utterances, drive, stabilize, flow, demo]

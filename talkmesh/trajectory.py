@@ -1,0 +1,504 @@
+"""Phoneme models in MMM space, trajectory synthesis by regularization, and its training.
+
+``reference/algorithms.md`` sections 3.6-3.8 (Ezzat, Geiger, Poggio 2002).
+
+- **Phoneme models** (3.6): per phoneme, the mean ``mu_p`` and diagonal variance ``sigma2_p`` of the analysed
+  MMM parameters ``[alpha, beta]`` of its frames. A phoneme never seen in the corpus backs off to its class
+  (bilabial, labiodental, rounded vowel, ...; `PHONEME_CLASSES`), and a class never seen to the silence
+  model or the global one, with a log message naming it.
+- **Trajectory synthesis** (3.7): minimize ``(y - mu)' D' S^-1 D (y - mu) + lam y' W' W y`` with ``D``
+  the duration weighting (``D_tt^2 = 1 / duration of the phone at t`` in frames, so each phone counts
+  equally), ``S`` the stacked variances and ``W`` the first- or second-order temporal difference. Because
+  ``D`` and ``S`` are diagonal and ``W`` acts on each dimension alike, the system splits into one banded
+  (tri- or pentadiagonal) system per dimension, solved with `scipy.linalg.solveh_banded`.
+- **Training** (3.8): ``log lam`` and ``log sigma2`` by L-BFGS-B on the squared error to analysed held-out
+  trajectories (each dimension scaled by its corpus standard deviation), with the adjoint gradients, plus a
+  small pull of ``log sigma2`` towards its sample value so few sentences cannot run the variances away.
+- **Viseme lookup** baseline: per phone, the parameters of the prototype nearest its mean; no trajectory.
+"""
+import dataclasses
+import logging
+
+import numpy as np
+from scipy.linalg import solveh_banded
+from scipy.optimize import minimize
+
+from talkmesh.errors import InputError
+
+log = logging.getLogger("talkmesh")
+
+SILENCE = "SIL"
+
+PHONEME_CLASSES = {
+    "bilabial": ("P", "B", "M"),
+    "labiodental": ("F", "V"),
+    "dental": ("TH", "DH"),
+    "alveolar": ("T", "D", "N", "S", "Z", "L"),
+    "postalveolar": ("SH", "ZH", "CH", "JH", "R"),
+    "velar": ("K", "G", "NG", "HH"),
+    "glide": ("W", "Y"),
+    "rounded_vowel": ("UW", "UH", "OW", "AO", "OY", "AW", "ER"),
+    "open_vowel": ("AA", "AE", "AH", "AY", "EH"),
+    "spread_vowel": ("IY", "IH", "EY"),
+    "silence": (SILENCE,),
+}
+"""Classes of ARPAbet phones by how the lips and jaw look, for backing off from phones never seen."""
+
+PHONE_CLASS = {phone: name for name, phones in PHONEME_CLASSES.items() for phone in phones}
+
+
+def phone_class(phone):
+    """The class of an ARPAbet phone (stress digits ignored); ``None`` for an unknown label."""
+    return PHONE_CLASS.get(str(phone).rstrip("012").upper())
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Labels and segments
+
+
+def segments(labels):
+    """Runs of one label in a per-frame label sequence.
+
+    Parameters
+    ----------
+    labels : (T,) str
+
+    Returns
+    -------
+    list of (label, start, stop)
+        Half-open frame ranges in order, covering every frame.
+    """
+    labels = list(labels)
+    runs, start = [], 0
+    for index in range(1, len(labels) + 1):
+        if index == len(labels) or labels[index] != labels[start]:
+            runs.append((labels[start], start, index))
+            start = index
+    return runs
+
+
+def durations(labels):
+    """(T,) int64: the length in frames of the phone each frame belongs to."""
+    out = np.zeros(len(labels), np.int64)
+    for _, start, stop in segments(labels):
+        out[start:stop] = stop - start
+    return out
+
+
+def utterance_ranges(labels, min_silence_frames=10):
+    """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
+
+    Each utterance keeps half of the silence on either side (the mouth closing and opening).
+
+    Returns
+    -------
+    list of (start, stop)
+        Half-open frame ranges covering the corpus, in order.
+    """
+    labels = np.asarray(labels)
+    cuts = [0]
+    for label, start, stop in segments(labels):
+        if label == SILENCE and stop - start >= min_silence_frames and 0 < start and stop < len(labels):
+            cuts.append((start + stop) // 2)
+    cuts.append(len(labels))
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Phoneme models
+
+
+@dataclasses.dataclass
+class PhonemeModels:
+    """Gaussian targets per phoneme in MMM parameter space, and the trajectory settings.
+
+    Attributes
+    ----------
+    phones : list of str
+        Phones with a model of their own (seen in the corpus), ``SIL`` included.
+    means, variances : (n, d) float64
+        Per phone, in MMM coordinates ``[alpha, beta]``.
+    counts : (n,) int64
+        Frames each phone was estimated from.
+    class_names : list of str
+    class_means, class_variances : (m, d) float64
+        Per phoneme class seen in the corpus (the back-off).
+    scale : (d,) float64
+        Corpus standard deviation per dimension (the training loss's units).
+    smoothness : float
+        ``lam``.
+    order : int
+        Order of the temporal difference ``W`` (1 or 2).
+    """
+
+    phones: list
+    means: np.ndarray
+    variances: np.ndarray
+    counts: np.ndarray
+    class_names: list
+    class_means: np.ndarray
+    class_variances: np.ndarray
+    scale: np.ndarray
+    smoothness: float = 1.0
+    order: int = 2
+
+    @property
+    def dimensions(self):
+        return int(self.means.shape[1])
+
+    def lookup(self, phone):
+        """``(mean (d,), variance (d,), source)`` for a phone, backing off to its class, then silence."""
+        phone = str(phone).rstrip("012").upper()
+        if phone in self.phones:
+            index = self.phones.index(phone)
+            return self.means[index], self.variances[index], phone
+        name = phone_class(phone)
+        if name in self.class_names:
+            index = self.class_names.index(name)
+            return self.class_means[index], self.class_variances[index], f"class {name}"
+        if SILENCE in self.phones:
+            index = self.phones.index(SILENCE)
+            return self.means[index], self.variances[index] * 4.0, SILENCE
+        return self.class_means.mean(0), self.class_variances.mean(0) * 4.0, "global"
+
+    def targets(self, labels):
+        """Per-frame targets of a label sequence.
+
+        Returns
+        -------
+        means, variances : (T, d) float64
+        phone_index : (T,) int64
+            Row of `phones` each frame's variance is trained through, -1 for a back-off.
+        """
+        labels = list(labels)
+        means = np.zeros((len(labels), self.dimensions))
+        variances = np.zeros_like(means)
+        phone_index = np.full(len(labels), -1, np.int64)
+        reported = set()
+        for label, start, stop in segments(labels):
+            mean, variance, source = self.lookup(label)
+            means[start:stop], variances[start:stop] = mean, variance
+            normalized = str(label).rstrip("012").upper()
+            if normalized in self.phones:
+                phone_index[start:stop] = self.phones.index(normalized)
+            elif normalized not in reported:
+                reported.add(normalized)
+                log.warning(f"phoneme {label!r} was never seen in the corpus: using the model of {source}")
+        return means, variances, phone_index
+
+    def to_arrays(self, prefix="phoneme_"):
+        """Arrays for an npz (alongside the MMM), keys starting with ``prefix``."""
+        return {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}means": self.means,
+                f"{prefix}variances": self.variances, f"{prefix}counts": self.counts,
+                f"{prefix}class_names": np.asarray(self.class_names, str), f"{prefix}class_means": self.class_means,
+                f"{prefix}class_variances": self.class_variances, f"{prefix}scale": self.scale,
+                f"{prefix}smoothness": np.float64(self.smoothness), f"{prefix}order": np.int64(self.order)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix="phoneme_", source="phoneme models"):
+        key = f"{prefix}means"
+        if key not in arrays:
+            raise InputError(source, "holds no phoneme models", "rerun the mmm training rule")
+        return cls(phones=[str(p) for p in arrays[f"{prefix}phones"]], means=np.asarray(arrays[key]),
+                   variances=np.asarray(arrays[f"{prefix}variances"]), counts=np.asarray(arrays[f"{prefix}counts"]),
+                   class_names=[str(c) for c in arrays[f"{prefix}class_names"]],
+                   class_means=np.asarray(arrays[f"{prefix}class_means"]),
+                   class_variances=np.asarray(arrays[f"{prefix}class_variances"]),
+                   scale=np.asarray(arrays[f"{prefix}scale"]), smoothness=float(arrays[f"{prefix}smoothness"]),
+                   order=int(arrays[f"{prefix}order"]))
+
+
+def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=2):
+    """Per-phoneme means and diagonal variances of analysed corpus parameters.
+
+    Parameters
+    ----------
+    parameters : (T, d) float
+        Analysed MMM parameters of the training frames.
+    labels : (T,) str
+        The phone of each frame (``SIL`` for silence).
+    variance_floor : float
+        Floor of every variance, as a fraction of the corpus variance of its dimension.
+    smoothness : float
+        Initial ``lam``.
+    order : int
+        1 or 2, the order of the smoothness operator.
+
+    Returns
+    -------
+    PhonemeModels
+    """
+    parameters = np.asarray(parameters, np.float64)
+    labels = np.array([str(label).rstrip("012").upper() for label in labels])
+    if len(parameters) != len(labels):
+        raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
+    if len(parameters) == 0:
+        raise InputError("phoneme models", "have no analysed frames to learn from", "analyse the corpus first")
+    corpus_variance = parameters.var(0) + 1e-12
+    floor = variance_floor * corpus_variance
+
+    def gaussian(rows):
+        mean = rows.mean(0)
+        # one frame gives no spread: use the corpus's
+        variance = rows.var(0) if len(rows) > 1 else corpus_variance.copy()
+        return mean, np.maximum(variance, floor)
+
+    phones = sorted(set(labels))
+    means, variances, counts = [], [], []
+    for phone in phones:
+        mean, variance = gaussian(parameters[labels == phone])
+        means.append(mean), variances.append(variance), counts.append(int((labels == phone).sum()))
+    classes = np.array([phone_class(label) or "" for label in labels])
+    class_names = sorted(set(classes) - {""})
+    class_means, class_variances = [], []
+    for name in class_names:
+        mean, variance = gaussian(parameters[classes == name])
+        class_means.append(mean), class_variances.append(variance)
+    return PhonemeModels(phones=phones, means=np.array(means), variances=np.array(variances),
+                         counts=np.array(counts, np.int64), class_names=class_names,
+                         class_means=np.array(class_means).reshape(-1, parameters.shape[1]),
+                         class_variances=np.array(class_variances).reshape(-1, parameters.shape[1]),
+                         scale=np.sqrt(corpus_variance), smoothness=float(smoothness), order=int(order))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Trajectory synthesis
+
+
+def difference_operator(frames, order):
+    """Dense ``W_1`` ((T - order), T): rows ``[-1 1]`` (order 1) or ``[1 -2 1]`` (order 2)."""
+    operator = np.eye(frames)
+    for _ in range(order):
+        operator = np.diff(operator, axis=0)
+    return operator
+
+
+def _smoothness_bands(frames, order):
+    """``W_1' W_1`` in `solveh_banded` upper form: (order + 1, T)."""
+    stencil = np.array([[-1.0, 1.0], [1.0, -2.0, 1.0]][order - 1] if order in (1, 2) else None)
+    bands = np.zeros((order + 1, frames))
+    for row in range(frames - order):
+        for i in range(order + 1):
+            for j in range(i, order + 1):
+                # entry (row + i, row + j) of W'W, j >= i, sits in band order - (j - i), column row + j
+                bands[order - (j - i), row + j] += stencil[i] * stencil[j]
+    return bands
+
+
+def _check_order(order):
+    if order not in (1, 2):
+        raise ValueError(f"smoothness order must be 1 or 2, got {order}")
+
+
+def _system(models, labels, smoothness=None, variances=None):
+    """Per-dimension banded systems ``(diag(a_k) + lam W'W) y_k = a_k mu_k`` of an utterance."""
+    labels = list(labels)
+    if len(labels) == 0:
+        raise InputError("utterance", "has zero length (no frames to animate)",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    _check_order(models.order)
+    means, target_variances, phone_index = models.targets(labels)
+    if variances is not None:
+        known = phone_index >= 0
+        target_variances = target_variances.copy()
+        target_variances[known] = variances[phone_index[known]]
+    weights = 1.0 / durations(labels).astype(np.float64)  # D_tt^2
+    a = weights[:, None] / target_variances
+    lam = models.smoothness if smoothness is None else float(smoothness)
+    bands = _smoothness_bands(len(labels), models.order) if len(labels) > models.order else None
+    return means, a, lam, bands, phone_index
+
+
+def _solve(a, lam, bands, rhs):
+    """Solve ``(diag(a_k) + lam W'W) x_k = rhs_k`` for every dimension k. a, rhs: (T, d)."""
+    frames, dimensions = a.shape
+    out = np.empty_like(rhs)
+    if bands is None:
+        return rhs / a
+    order = bands.shape[0] - 1
+    for k in range(dimensions):
+        system = lam * bands
+        system[order] = system[order] + a[:, k]
+        out[:, k] = solveh_banded(system, rhs[:, k], check_finite=False)
+    return out
+
+
+def synthesize_trajectory(models, labels, smoothness=None):
+    """The MMM parameter trajectory of a phone sequence.
+
+    Parameters
+    ----------
+    models : PhonemeModels
+    labels : (T,) str
+        The phone of each video frame (``SIL`` for silence), from the utterance's alignment.
+    smoothness : float, optional
+        ``lam`` (default ``models.smoothness``).
+
+    Returns
+    -------
+    (T, d) float64
+
+    Raises
+    ------
+    InputError
+        If the utterance has no frames.
+    """
+    means, a, lam, bands, _ = _system(models, labels, smoothness)
+    return _solve(a, lam, bands, a * means)
+
+
+def system_matrix(models, labels, dimension, smoothness=None):
+    """Dense ``D' S^-1 D + lam W'W`` of one dimension (for checking the banded solve). (T, T)"""
+    means, a, lam, bands, _ = _system(models, labels, smoothness)
+    operator = difference_operator(len(labels), models.order)
+    return np.diag(a[:, dimension]) + lam * operator.T @ operator
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Training
+
+
+def trajectory_loss(models, utterances, log_smoothness=None, log_variances=None, with_gradient=True):
+    """Squared error of synthesized against analysed trajectories, and its gradient (3.8).
+
+    Parameters
+    ----------
+    models : PhonemeModels
+    utterances : list of (labels (T,) str, z (T, d) float)
+    log_smoothness : float, optional
+        ``log lam`` (default the models').
+    log_variances : (n, d) float, optional
+        ``log sigma2`` of the models' phones (default theirs).
+
+    Returns
+    -------
+    loss : float
+        ``sum ((y - z) / scale)^2`` over utterances, frames and dimensions.
+    gradient_log_smoothness : float
+    gradient_log_variances : (n, d) float64
+    """
+    lam = models.smoothness if log_smoothness is None else float(np.exp(log_smoothness))
+    variances = models.variances if log_variances is None else np.exp(log_variances)
+    weight = 1.0 / models.scale ** 2
+    loss, gradient_lam = 0.0, 0.0
+    gradient_variances = np.zeros_like(variances)
+    for labels, z in utterances:
+        means, a, lam_, bands, phone_index = _system(models, labels, lam, variances)
+        y = _solve(a, lam, bands, a * means)
+        error = y - np.asarray(z, np.float64)
+        loss += float(np.sum(weight * error ** 2))
+        if not with_gradient or bands is None:
+            continue
+        g = _solve(a, lam, bands, 2 * weight * error)  # adjoint: A g = dL/dy (A symmetric)
+        smooth_y = _apply_bands(bands, y)
+        gradient_lam += -float(np.sum(g * smooth_y))
+        # dA/dsigma2 = -a/sigma2 on the diagonal, db/dsigma2 = -a mu/sigma2: dL/dsigma2 = g.(-a/sigma2)(mu - y)
+        known = phone_index >= 0
+        contribution = g * (-a / variances[np.maximum(phone_index, 0)]) * (means - y)
+        np.add.at(gradient_variances, phone_index[known], contribution[known])
+    # chain rule to the log parameters
+    return loss, gradient_lam * lam, gradient_variances * variances
+
+
+def _apply_bands(bands, y):
+    """``W'W y`` from the upper banded form; y (T, d)."""
+    order = bands.shape[0] - 1
+    out = bands[order][:, None] * y
+    for offset in range(1, order + 1):
+        band = bands[order - offset, offset:][:, None]  # entries (t, t + offset)
+        out[:-offset] += band * y[offset:]
+        out[offset:] += band * y[:-offset]
+    return out
+
+
+def train(models, utterances, validation=None, iterations=100, variance_pull=1e-2, train_variances=True):
+    """Fit the smoothness ``lam`` and the phone variances to analysed held-out trajectories.
+
+    Parameters
+    ----------
+    models : PhonemeModels
+        Means and starting variances from `fit_phoneme_models` (means stay fixed).
+    utterances : list of (labels (T,) str, z (T, d) float)
+        Held-out corpus sentences and their analysed parameters.
+    validation : list of (labels, z), optional
+        Reported before and after, to see over-fitting.
+    iterations : int
+        L-BFGS-B iterations at most.
+    variance_pull : float
+        Weight (per parameter, relative to the loss's frames x dimensions) of ``(log sigma2 - log s2_0)^2``.
+    train_variances : bool
+        False trains ``lam`` only.
+
+    Returns
+    -------
+    models : PhonemeModels
+        A copy with the trained ``smoothness`` and ``variances``.
+    report : dict
+        Loss per frame and dimension before and after, the trained ``lam``, iterations used.
+    """
+    if not utterances:
+        raise InputError("trajectory training", "has no held-out sentences", "hold out some corpus sentences")
+    start_log_variances = np.log(models.variances)
+    count = sum(len(labels) for labels, _ in utterances) * models.dimensions
+    pull = variance_pull * count / start_log_variances.size
+
+    def objective(vector):
+        log_lam = vector[0]
+        log_variances = vector[1:].reshape(start_log_variances.shape) if train_variances else start_log_variances
+        loss, grad_lam, grad_variances = trajectory_loss(models, utterances, log_lam, log_variances)
+        difference = log_variances - start_log_variances
+        loss = loss / count + pull / count * float(np.sum(difference ** 2))
+        gradient = [np.array([grad_lam / count])]
+        if train_variances:
+            gradient.append((grad_variances / count + 2 * pull / count * difference).ravel())
+        return loss, np.concatenate(gradient)
+
+    start = np.concatenate([[np.log(models.smoothness)], start_log_variances.ravel() if train_variances else []])
+    before = objective(start)[0]
+    result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
+                      bounds=[(-12, 12)] + [(-30, 30)] * (len(start) - 1))
+    trained = dataclasses.replace(models, smoothness=float(np.exp(result.x[0])),
+                                  variances=np.exp(result.x[1:].reshape(start_log_variances.shape))
+                                  if train_variances else models.variances.copy())
+    report = {"loss_before": float(before), "loss_after": float(result.fun), "smoothness": trained.smoothness,
+              "iterations": int(result.nit)}
+    if validation:
+        frames = sum(len(labels) for labels, _ in validation) * models.dimensions
+        report["validation_before"] = trajectory_loss(models, validation, with_gradient=False)[0] / frames
+        report["validation_after"] = trajectory_loss(trained, validation, with_gradient=False)[0] / frames
+    log.info(f"trajectory training: loss {before:.4f} -> {result.fun:.4f}, lambda {trained.smoothness:.4g}, "
+             f"{result.nit} iterations")
+    return trained, report
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Baseline
+
+
+def viseme_lookup(models, prototype_parameters, labels):
+    """Baseline trajectory: each frame takes the prototype nearest its phone's mean (no trajectory model).
+
+    Parameters
+    ----------
+    models : PhonemeModels
+    prototype_parameters : (N, d) float
+        ``MorphableModel.prototype_parameters()``.
+    labels : (T,) str
+
+    Returns
+    -------
+    (T, d) float64
+        Piecewise constant.
+    """
+    labels = list(labels)
+    if len(labels) == 0:
+        raise InputError("utterance", "has zero length (no frames to animate)",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    means, _, _ = models.targets(labels)
+    prototypes = np.asarray(prototype_parameters, np.float64)
+    scaled = prototypes / models.scale
+    out = np.empty_like(means)
+    for label, start, stop in segments(labels):
+        distance = np.sum((scaled - means[start] / models.scale) ** 2, axis=1)
+        out[start:stop] = prototypes[np.argmin(distance)]
+    return out

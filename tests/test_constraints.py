@@ -1,0 +1,88 @@
+"""The 2D-to-3D feature mapping: bounding-box ratios from the neutral frame, y flip, exact recovery under an
+orthographic projection."""
+import numpy as np
+import pytest
+
+from talkmesh.constraints import FeatureMapping, stabilize_points
+from talkmesh.errors import InputError
+from talkmesh.features import FEATURE_INDEX, LEFT_EYE, MOUTH, RIGHT_EYE
+
+
+def project(vertices, scale=(40.0, 36.0), centre=(320.0, 260.0)):
+    """Orthographic image of mesh points: x right, y down (mesh y up)."""
+    return np.column_stack([centre[0] + scale[0] * vertices[:, 0], centre[1] - scale[1] * vertices[:, 1]])
+
+
+@pytest.fixture
+def neutral(rig):
+    return rig.neutral[rig.feature_vertices]
+
+
+def test_orthographic_projection_of_known_motion_recovers_the_mesh_displacements(rig, neutral):
+    mapping = FeatureMapping.from_neutral(project(neutral), neutral)
+    for weights in ({"jawOpen": 0.8}, {"mouthSmile_L": 1.0, "eyeBlink_R": 1.0}, {"browInnerUp": 1, "mouthPucker": 0.6}):
+        moved = rig.pose(weights)[rig.feature_vertices]
+        np.testing.assert_allclose(mapping.targets(project(moved)), moved[:, :2], atol=1e-9)
+        targets = mapping.targets(project(moved), depth=True)
+        np.testing.assert_allclose(targets[:, 2], neutral[:, 2])
+    np.testing.assert_allclose(mapping.ratios["mouth"], [1 / 40, 1 / 36])
+
+
+def test_image_down_is_mesh_down(neutral):
+    points0 = project(neutral)
+    mapping = FeatureMapping.from_neutral(points0, neutral)
+    chin = FEATURE_INDEX["chin"]
+    lowered = points0.copy()
+    lowered[chin, 1] += 10  # 10 px further down the image
+    assert mapping.targets(lowered)[chin, 1] < neutral[chin, 1] - 0.2
+    assert mapping.targets(lowered)[chin, 0] == pytest.approx(neutral[chin, 0])
+
+
+def test_ratios_are_computed_once_on_the_neutral_frame(neutral):
+    points0 = project(neutral)
+    mapping = FeatureMapping.from_neutral(points0, neutral)
+    before = {name: ratio.copy() for name, ratio in mapping.ratios.items()}
+    blink = points0.copy()
+    top, bottom = FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["right_eye_bottom"]
+    blink[[top, bottom], 1] = blink[[top, bottom], 1].mean()  # the eye's box collapses in this frame
+    shift = blink[top, 1] - points0[top, 1]
+    assert mapping.targets(blink)[top, 1] == pytest.approx(neutral[top, 1] - shift / 36)
+    for name in before:
+        np.testing.assert_array_equal(mapping.ratios[name], before[name])
+
+
+def test_each_region_uses_its_own_ratio(neutral):
+    points0 = project(neutral)
+    mesh = neutral.copy()
+    mesh[list(MOUTH), :2] = mesh[list(MOUTH), :2].mean(axis=0) + 2 * (mesh[list(MOUTH), :2] - mesh[list(MOUTH), :2].mean(axis=0))
+    mapping = FeatureMapping.from_neutral(points0, mesh)
+    np.testing.assert_allclose(mapping.ratios["mouth"], [2 / 40, 2 / 36])
+    assert mapping.scale[list(RIGHT_EYE)] == pytest.approx(np.tile([1 / 40, 1 / 36], (4, 1)))
+    moved = points0.copy()
+    moved[:, 0] += 4
+    assert mapping.targets(moved)[MOUTH[0], 0] - mesh[MOUTH[0], 0] == pytest.approx(8 / 40)
+    assert mapping.targets(moved)[LEFT_EYE[0], 0] - mesh[LEFT_EYE[0], 0] == pytest.approx(4 / 40)
+    iso = FeatureMapping.from_neutral(points0, neutral, isotropic=True)
+    assert iso.ratios["face"][0] == iso.ratios["face"][1]
+
+
+def test_targets_of_a_sequence_and_stabilized_points(neutral):
+    points0 = project(neutral)
+    mapping = FeatureMapping.from_neutral(points0, neutral)
+    H = np.array([[1.01, 0.02, 5.0], [-0.01, 0.99, -3.0], [1e-5, 0, 1.0]])
+    homogeneous = np.column_stack([points0, np.ones(48)]) @ H.T
+    seen = homogeneous[:, :2] / homogeneous[:, 2:]
+    np.testing.assert_allclose(stabilize_points(seen, H), points0, atol=1e-9)
+    sequence = np.stack([points0, points0 + 1])
+    assert mapping.targets(sequence).shape == (2, 48, 2)
+    np.testing.assert_allclose(mapping.targets(sequence)[0], neutral[:, :2])
+
+
+def test_flat_region_or_wrong_shapes_are_input_errors(neutral):
+    points0 = project(neutral)
+    flat = points0.copy()
+    flat[list(RIGHT_EYE), 1] = 100.0
+    with pytest.raises(InputError, match="right eye"):
+        FeatureMapping.from_neutral(flat, neutral)
+    with pytest.raises(InputError, match="feature_vertices"):
+        FeatureMapping.from_neutral(points0, neutral[:40])

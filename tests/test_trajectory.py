@@ -1,0 +1,158 @@
+"""Phoneme models, regularized trajectory synthesis and its training, on small made-up MMM trajectories."""
+import logging
+
+import numpy as np
+import pytest
+
+from talkmesh import trajectory
+from talkmesh.errors import InputError
+
+DIMENSIONS = 3
+TARGETS = {"SIL": [0.0, 0.0, 0.0], "M": [-2.0, 0.5, 0.0], "AA": [3.0, 1.0, -1.0], "IY": [1.0, -2.0, 0.5],
+           "UW": [0.5, 2.5, 1.0], "S": [1.0, -1.0, -0.5]}
+
+
+def labels_of(phones_and_frames):
+    return [phone for phone, frames in phones_and_frames for _ in range(frames)]
+
+
+def smooth_corpus(seed=0, sentences=12):
+    """Per-frame labels and trajectories: phone targets blended by a moving average (coarticulation) + noise."""
+    rng = np.random.default_rng(seed)
+    phones = [p for p in TARGETS if p != "SIL"]
+    corpus = []
+    for _ in range(sentences):
+        sequence = [("SIL", 6)] + [(phones[i], int(rng.integers(2, 9))) for i in rng.integers(0, 5, 8)] + [("SIL", 6)]
+        labels = labels_of(sequence)
+        raw = np.array([TARGETS[label] for label in labels])
+        kernel = np.ones(3) / 3
+        smooth = np.stack([np.convolve(np.pad(raw[:, k], 1, mode="edge"), kernel, "valid")
+                           for k in range(DIMENSIONS)], 1)
+        corpus.append((labels, smooth + rng.normal(scale=0.05, size=smooth.shape)))
+    return corpus
+
+
+@pytest.fixture(scope="module")
+def models():
+    corpus = smooth_corpus()
+    labels = np.concatenate([labels for labels, _ in corpus])
+    parameters = np.concatenate([z for _, z in corpus])
+    return trajectory.fit_phoneme_models(parameters, labels, smoothness=0.5)
+
+
+def test_phoneme_models_are_the_sample_statistics_per_phone(models):
+    assert set(models.phones) == set(TARGETS)
+    index = models.phones.index("AA")
+    np.testing.assert_allclose(models.means[index], TARGETS["AA"], atol=0.5)
+    assert np.all(models.variances > 0)
+    assert "bilabial" in models.class_names and "silence" in models.class_names
+
+
+def test_trajectory_reaches_the_mean_of_long_phones_and_is_smooth(models):
+    labels = labels_of([("SIL", 10), ("AA", 40), ("M", 40), ("SIL", 10)])
+    y = trajectory.synthesize_trajectory(models, labels, smoothness=0.1)
+    for phone, middle in (("AA", 30), ("M", 70)):
+        mean, _, _ = models.lookup(phone)
+        np.testing.assert_allclose(y[middle], mean, atol=0.05 * np.abs(mean).max() + 0.02)
+    # smooth: no frame-to-frame jump anywhere near the size of the step between the targets
+    step = np.abs(models.lookup("AA")[0] - models.lookup("M")[0]).max()
+    assert np.abs(np.diff(y, axis=0)).max() < 0.5 * step
+    # more smoothness, smoother
+    stiff = trajectory.synthesize_trajectory(models, labels, smoothness=100.0)
+    assert np.abs(np.diff(stiff, 2, axis=0)).max() < np.abs(np.diff(y, 2, axis=0)).max()
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_banded_solve_equals_a_dense_solve(models, order):
+    import dataclasses
+    models = dataclasses.replace(models, order=order)
+    labels = labels_of([("SIL", 3), ("S", 2), ("IY", 5), ("M", 1), ("UW", 7), ("SIL", 4)])
+    y = trajectory.synthesize_trajectory(models, labels, smoothness=0.7)
+    means, variances, _ = models.targets(labels)
+    weights = 1.0 / trajectory.durations(labels)
+    for k in range(models.dimensions):
+        matrix = trajectory.system_matrix(models, labels, k, smoothness=0.7)
+        operator = trajectory.difference_operator(len(labels), order)
+        np.testing.assert_allclose(matrix, np.diag(weights / variances[:, k]) + 0.7 * operator.T @ operator)
+        dense = np.linalg.solve(matrix, weights / variances[:, k] * means[:, k])
+        np.testing.assert_allclose(y[:, k], dense, rtol=1e-9, atol=1e-9)
+
+
+def test_loss_gradients_match_finite_differences(models):
+    corpus = smooth_corpus(seed=5, sentences=3)
+    log_lam = np.log(0.8)
+    log_variances = np.log(models.variances) + np.random.default_rng(1).normal(scale=0.3, size=models.variances.shape)
+    loss, gradient_lam, gradient_variances = trajectory.trajectory_loss(models, corpus, log_lam, log_variances)
+    step = 1e-5
+    plus = trajectory.trajectory_loss(models, corpus, log_lam + step, log_variances, with_gradient=False)[0]
+    minus = trajectory.trajectory_loss(models, corpus, log_lam - step, log_variances, with_gradient=False)[0]
+    np.testing.assert_allclose(gradient_lam, (plus - minus) / (2 * step), rtol=1e-5)
+    for p, k in ((0, 0), (models.phones.index("M"), 1), (models.phones.index("UW"), 2)):
+        shifted = log_variances.copy()
+        shifted[p, k] += step
+        plus = trajectory.trajectory_loss(models, corpus, log_lam, shifted, with_gradient=False)[0]
+        shifted[p, k] -= 2 * step
+        minus = trajectory.trajectory_loss(models, corpus, log_lam, shifted, with_gradient=False)[0]
+        np.testing.assert_allclose(gradient_variances[p, k], (plus - minus) / (2 * step), rtol=1e-4, atol=1e-9)
+
+
+def test_training_lowers_the_error_on_held_out_sentences(models):
+    tune = smooth_corpus(seed=7, sentences=6)
+    test = smooth_corpus(seed=8, sentences=6)
+    import dataclasses
+    badly_set = dataclasses.replace(models, smoothness=50.0)
+    trained, report = trajectory.train(badly_set, tune, validation=test, iterations=60)
+    assert report["loss_after"] < report["loss_before"]
+    assert report["validation_after"] < report["validation_before"]
+    assert trained.smoothness < 50.0
+
+
+def test_unseen_phoneme_backs_off_to_its_class_with_a_log_message(models, caplog):
+    labels = labels_of([("SIL", 4), ("B", 6), ("SIL", 4)])  # B never seen; M is its class (bilabial)
+    with caplog.at_level(logging.WARNING, logger="talkmesh"):
+        means, _, phone_index = models.targets(labels)
+    assert "'B' was never seen in the corpus: using the model of class bilabial" in caplog.text
+    np.testing.assert_allclose(means[6], models.class_means[models.class_names.index("bilabial")])
+    assert phone_index[6] == -1
+    with caplog.at_level(logging.WARNING, logger="talkmesh"):
+        y = trajectory.synthesize_trajectory(models, labels)
+    assert np.all(np.isfinite(y))
+
+
+def test_phone_of_a_class_never_seen_falls_back_to_silence(models, caplog):
+    with caplog.at_level(logging.WARNING, logger="talkmesh"):
+        means, _, _ = models.targets(["SIL", "F", "F", "SIL"])  # labiodental: no class member in the corpus
+    assert "'F' was never seen" in caplog.text and "SIL" in caplog.text
+    np.testing.assert_allclose(means[1], models.lookup("SIL")[0])
+
+
+def test_zero_length_utterance_is_an_input_error(models):
+    with pytest.raises(InputError, match="zero length"):
+        trajectory.synthesize_trajectory(models, [])
+    with pytest.raises(InputError, match="zero length"):
+        trajectory.viseme_lookup(models, np.zeros((4, DIMENSIONS)), [])
+
+
+def test_one_frame_utterance_is_its_target(models):
+    y = trajectory.synthesize_trajectory(models, ["AA"])
+    np.testing.assert_allclose(y[0], models.lookup("AA")[0])
+
+
+def test_viseme_lookup_takes_the_prototype_nearest_each_phone(models):
+    prototypes = np.array([TARGETS["AA"], TARGETS["M"], [9.0, 9.0, 9.0]]) + 0.1
+    labels = labels_of([("M", 3), ("AA", 2)])
+    y = trajectory.viseme_lookup(models, prototypes, labels)
+    np.testing.assert_allclose(y[:3], np.repeat(prototypes[1:2], 3, 0))
+    np.testing.assert_allclose(y[3:], np.repeat(prototypes[0:1], 2, 0))
+
+
+def test_models_round_trip_through_arrays(models):
+    again = trajectory.PhonemeModels.from_arrays(models.to_arrays())
+    assert again.phones == models.phones and again.order == models.order
+    np.testing.assert_array_equal(again.variances, models.variances)
+
+
+def test_utterance_ranges_split_the_corpus_at_long_silences():
+    labels = labels_of([("SIL", 5), ("AA", 10), ("SIL", 12), ("M", 4), ("SIL", 3), ("IY", 6), ("SIL", 14)])
+    ranges = trajectory.utterance_ranges(labels, min_silence_frames=10)
+    assert ranges == [(0, 21), (21, len(labels))]

@@ -1,0 +1,9 @@
+"""Snakemake adapter for the track_drive rule."""
+from talkmesh.animate import track_video
+from talkmesh.progress import to_log
+
+with to_log(snakemake.log[0]):
+    inputs = snakemake.input
+    track_video(inputs.video, snakemake.output[0], points_path=inputs.get("points"),
+                reference_video=inputs.get("reference_video"), reference_points_path=inputs.get("reference_points"),
+                corrections=snakemake.params.corrections)
