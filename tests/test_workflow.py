@@ -143,3 +143,19 @@ def test_the_studio_films_the_ict_face_model_as_its_rig(repo_root, tmp_path):
         frames = len(truth["weights"])
         assert truth["vertices"].shape[1] == 26719
     assert VideoReader(tmp_path / "results/demo/corpus.mp4").frame_count == frames
+
+
+def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
+    for name in ("heldout01", "heldout02", "heldout03"):
+        frame_count = VideoReader(tiny_run / f"demo/heldout/{name}/video.mp4").frame_count
+        meshes = sorted((tiny_run / f"drive/{name}/meshes").glob("*.ply"))
+        assert len(meshes) == frame_count and meshes[0].name == "000000.ply"
+        first, faces = read_ply(meshes[0])
+        last, last_faces = read_ply(meshes[-1])
+        assert np.array_equal(faces, last_faces) and np.isfinite(last).all()
+        with np.load(tiny_run / f"drive/{name}/track.npz") as track:
+            assert track["points"].shape == (frame_count, 48, 2)
+    track = json.loads((tiny_run / "metrics/track.json").read_text())
+    assert track["point_error_mean_px"] < 5.0  # measured 2.1 px at this preset's 320x240
+    meshik = json.loads((tiny_run / "metrics/meshik.json").read_text())
+    assert np.isfinite(meshik["lip_vertex_error_percent"])
