@@ -34,7 +34,12 @@ def stabilize_metrics(motion, truth):
     true = stabilize.scale_homographies(truth["homography"], tuple(int(v) for v in truth["image_size"]), size)
     errors = stabilize.corner_error_px(motion["homographies"], true, size)
     still = stabilize.corner_error_px(np.repeat(np.eye(3)[None], len(true), 0), true, size)
+    rows, columns = np.nonzero(motion["mask"])
+    box = (columns.min(), rows.min(), columns.max(), rows.max())
+    at_mask = stabilize.corner_error_px(motion["homographies"], true, size, box=box)
     return {"corner_error_mean_px": float(errors.mean()), "corner_error_p95_px": float(np.percentile(errors, 95)),
+            "mask_box_corner_error_mean_px": float(at_mask.mean()),
+            "mask_box_corner_error_p95_px": float(np.percentile(at_mask, 95)),
             "corner_error_max_px": float(errors.max()), "unstabilized_corner_error_mean_px": float(still.mean()),
             "analysis_width": size[0], "analysis_height": size[1], "frames": int(len(errors))}
 

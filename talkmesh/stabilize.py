@@ -207,7 +207,7 @@ def scale_homographies(homographies, from_size, to_size):
     return scaled / scaled[..., 2:3, 2:3]
 
 
-def corner_error_px(estimated, true, size):
+def corner_error_px(estimated, true, size, box=None):
     """Mean distance of the four image corners mapped through estimated and true motion.
 
     Both sequences are compared as motion relative to their frame 0 (``H[t] @ inv(H[0])``), since the
@@ -219,6 +219,9 @@ def corner_error_px(estimated, true, size):
         Homographies, reference coordinates to frame coordinates.
     size : (width, height)
         Image size, for the corners ``(0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1)``.
+    box : (4,) float, optional
+        ``[x0, y0, x1, y1]``: measure at this box's corners instead (such as the head mask's bounding box,
+        where the fit holds, rather than the image corners, where it is extrapolated).
 
     Returns
     -------
@@ -228,8 +231,8 @@ def corner_error_px(estimated, true, size):
     estimated, true = np.asarray(estimated, dtype=np.float64), np.asarray(true, dtype=np.float64)
     if estimated.shape != true.shape or estimated.ndim != 3:
         raise ValueError(f"need two (T, 3, 3) arrays of one shape, got {estimated.shape} and {true.shape}")
-    width, height = size
-    corners = np.array([[0, 0, 1], [width - 1, 0, 1], [width - 1, height - 1, 1], [0, height - 1, 1]], float)
+    x0, y0, x1, y1 = (0, 0, size[0] - 1, size[1] - 1) if box is None else box
+    corners = np.array([[x0, y0, 1], [x1, y0, 1], [x1, y1, 1], [x0, y1, 1]], float)
 
     def mapped_corners(homographies):
         relative = homographies @ np.linalg.inv(homographies[0])

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, OUTER_LIP
+from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, MOUTH
 from talkmesh.io.atomic import atomic_path
 from talkmesh.progress import Progress, log
 
@@ -45,26 +45,22 @@ DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the d
 LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
 FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost"}
 
-# Points on a motion boundary get a one-sided window (x sign, y sign; image y down). The inner lip contour
-# lies between a lip and the mouth cavity (or teeth), which move differently, and at rest the upper and
-# lower inner lip points coincide, so a full window would carry both with one motion; eyelid margins slide
-# over the eyeball. Each is tracked on its own side only, in float images (see _lucas_kanade_float).
-# Measured on a 640x480 render (60 frames): inner lip error 9.2 -> 3.4 px, eyes 1.07 -> 0.48 px.
-ONE_SIDED_WINDOWS = {
-    # eyelid margins over the eyeball: the lid's own side; eye corners: the skin side, away from the eye
+# Points on a motion boundary (x sign, y sign; image y down) are aligned with the keyframe on their own side
+# only. The inner lip contour lies between a lip and the mouth cavity, teeth or tongue, which move
+# differently and come and go, and at rest the upper and lower inner lip points nearly coincide; each
+# keeps its own lip's side, further masked to lip-coloured pixels (see _window_weights). An eyelid margin
+# slides over the eyeball and covers it in a blink: it keeps the lid's side.
+BOUNDARY_SIDES = {
     FEATURE_INDEX["right_eye_top"]: (0, -1), FEATURE_INDEX["left_eye_top"]: (0, -1),
     FEATURE_INDEX["right_eye_bottom"]: (0, 1), FEATURE_INDEX["left_eye_bottom"]: (0, 1),
-    FEATURE_INDEX["right_eye_outer"]: (-1, 0), FEATURE_INDEX["right_eye_inner"]: (1, 0),
-    FEATURE_INDEX["left_eye_inner"]: (-1, 0), FEATURE_INDEX["left_eye_outer"]: (1, 0),
-    # inner lip contour: each lip's own side
     FEATURE_INDEX["lip_inner_right_corner"]: (-1, 0), FEATURE_INDEX["lip_inner_left_corner"]: (1, 0),
     FEATURE_INDEX["lip_inner_upper_1"]: (0, -1), FEATURE_INDEX["lip_inner_upper_middle"]: (0, -1),
     FEATURE_INDEX["lip_inner_upper_3"]: (0, -1), FEATURE_INDEX["lip_inner_lower_3"]: (0, 1),
     FEATURE_INDEX["lip_inner_lower_middle"]: (0, 1), FEATURE_INDEX["lip_inner_lower_1"]: (0, 1),
 }
-
-BROWS = tuple(range(FEATURE_INDEX["right_brow_outer"], FEATURE_INDEX["left_brow_outer"] + 1))
-NOSE = tuple(range(FEATURE_INDEX["nose_bridge"], FEATURE_INDEX["nose_left_wing"] + 1))
+# The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
+# level coarser.
+MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)
 
 _CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
                     "and after the frames where tracking fails, or cut the video there")
@@ -115,22 +111,22 @@ class TrackerSettings:
 
     window_px: int = 21
     levels: int = 3
-    iterations: int = 40
-    epsilon_px: float = 0.005
+    iterations: int = 15
+    epsilon_px: float = 0.01
     fb_threshold_px: float = 1.0
-    refine: bool = True
-    refine_levels: int = 1
-    refine_radius_px: float = 2.0
-    refine_weight: float = 1.0
+    dense_preset: int = cv2.DISOPTICAL_FLOW_PRESET_FAST
+    template_levels: int = 1
+    mouth_template_levels: int = 2
+    min_template_correlation: float = 0.9
+    template_radius_px: float = 15.0
+    boundary_windows: bool = True
+    lip_band: float = 0.5
     lost_fb_px: float = 3.0
     min_correlation: float = 0.2
     min_texture: float = 2.0
     lost_fraction: float = 0.5
     lost_frames: int = 5
     border_px: float = 0.0
-    one_sided: bool = True
-    one_sided_window_px: int = 33
-    one_sided_levels: int = 1
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -311,39 +307,17 @@ def _gray(frame):
 # --- one step -----------------------------------------------------------------------------------------------
 
 class _Frame:
-    """A frame as the tracker needs it: uint8 gray for OpenCV, and float levels with gradients on demand."""
+    """A frame as the tracker needs it: uint8 gray for OpenCV, and float levels with gradients."""
 
     def __init__(self, gray, levels):
         self.gray = gray
-        self.levels = levels
-        self._float = None
-
-    @property
-    def float_levels(self):
-        """List of (image, x gradient, y gradient) float32 triples, finest first."""
-        if self._float is None:
-            image = self.gray.astype(np.float32)
-            self._float = []
-            for level in range(self.levels + 1):
-                if level:
-                    image = cv2.pyrDown(image)
-                self._float.append((image, cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3, scale=0.125),
-                                    cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)))
-        return self._float
-
-
-def _window(size_px, sides):
-    """Offsets (k, 2) of a square window and (n, k) weights keeping each point's side (x sign, y sign)."""
-    half = size_px // 2
-    xs, ys = np.meshgrid(np.arange(-half, half + 1), np.arange(-half, half + 1))
-    offsets = np.stack([xs.ravel(), ys.ravel()], -1).astype(np.float32)
-    weights = np.ones((len(sides), len(offsets)), np.float32)
-    for row, (x_sign, y_sign) in enumerate(sides):
-        if x_sign:
-            weights[row] *= offsets[:, 0] * x_sign >= 0
-        if y_sign:
-            weights[row] *= offsets[:, 1] * y_sign >= 0
-    return offsets, weights
+        self.levels = []  # (image, x gradient, y gradient) float32, finest first
+        image = gray.astype(np.float32)
+        for level in range(levels + 1):
+            if level:
+                image = cv2.pyrDown(image)
+            self.levels.append((image, cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3, scale=0.125),
+                                cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)))
 
 
 def _sample_image(image, coordinates):
@@ -353,92 +327,131 @@ def _sample_image(image, coordinates):
                      borderMode=cv2.BORDER_REPLICATE)
 
 
-def _lucas_kanade_float(source, target, points, guess, offsets, weights, levels, iterations, epsilon_px):
-    """Weighted inverse-compositional Lucas-Kanade (translation and brightness offset) in float images.
+def _window_weights(offsets, patches, sides, lip_ids, lip_band):
+    """(n, k) weights of each point's window: its own side only for boundary points (``sides``: id -> signs),
+    and for the inner lips only pixels of lip colour (within ``lip_band`` of the side's median gray level),
+    so the cavity, teeth and tongue next to the lip never count."""
+    weights = np.ones(patches.shape, np.float32)
+    for row, (x_sign, y_sign) in sides.items():
+        if x_sign:
+            weights[row] *= offsets[:, 0] * x_sign > 0
+        if y_sign:
+            weights[row] *= offsets[:, 1] * y_sign > 0
+        if row in lip_ids:
+            lip = np.median(patches[row][weights[row] > 0])
+            weights[row] *= np.abs(patches[row] - lip) <= lip_band * lip
+    return weights
 
-    Parameters
-    ----------
-    source, target : _Frame
-    points : (n, 2) float64
-        Positions in ``source``; ``guess`` (n, 2) the starting positions in ``target``.
-    offsets : (k, 2) float32
-        Window pixel offsets; ``weights`` (n, k) which of them count for each point.
 
-    Returns
-    -------
-    (n, 2) float64 positions in ``target``, (n,) bool ok (finite and well conditioned).
+class _Template:
+    """The keyframe's appearance around each point, for inverse-compositional affine Lucas-Kanade.
+
+    The warp of point i maps a window offset d (pixels) to ``centre_i + A_i d`` in the current frame; a
+    gain and a bias absorb shading changes. Steepest-descent images and the Gauss-Newton operator
+    ``(J^T W J)^-1 J^T W`` depend on the template only, so they are computed once per keyframe and every
+    iteration costs one bilinear sampling of the current frame and one matrix-vector product.
     """
-    estimate = np.asarray(guess, np.float64).copy()
-    ok = np.ones(len(points), bool)
-    for level in range(min(levels, source.levels), -1, -1):
-        scale = 2.0 ** level
-        source_image, gradient_x, gradient_y = source.float_levels[level]
-        target_image = target.float_levels[level][0]
-        # pixel centres at integers on every level: x_level = (x + 0.5) / scale - 0.5
-        template_at = ((points + 0.5) / scale - 0.5).astype(np.float32)[:, None, :] + offsets[None]
-        template = _sample_image(source_image, template_at)
-        jacobian = np.stack([_sample_image(gradient_x, template_at), _sample_image(gradient_y, template_at),
-                             np.ones_like(template)], -1)
-        weighted_jacobian = weights[..., None] * jacobian  # (n, k, 3)
-        hessian = np.matmul(weighted_jacobian.transpose(0, 2, 1), jacobian).astype(np.float64)
-        smallest = np.linalg.eigvalsh(hessian[:, :2, :2])[:, 0] / weights.sum(axis=1)
-        ok &= smallest > 1e-3
-        hessian[:, [0, 1, 2], [0, 1, 2]] += 1e-6
-        # one Gauss-Newton step is solve(H, J^T W r): fold H^-1 J^T W into one (n, 3, k) operator
-        operator = np.matmul(np.linalg.inv(hessian).astype(np.float32), weighted_jacobian.transpose(0, 2, 1))
-        position = ((estimate + 0.5) / scale - 0.5).astype(np.float32)
-        offset = np.zeros((len(points), 1), np.float32)
-        active = np.ones(len(points), bool)
-        for _ in range(iterations):
-            at = position[active][:, None, :] + offsets[None]
-            residual = _sample_image(target_image, at) - template[active] - offset[active]
-            step = np.matmul(operator[active], residual[..., None])[..., 0]
-            position[active] -= step[:, :2]
-            offset[active, 0] += step[:, 2]
-            active[np.flatnonzero(active)[np.abs(step[:, :2]).max(axis=1) < epsilon_px / scale]] = False
-            if not active.any():
-                break
-        estimate = (position + 0.5) * scale - 0.5
-    return estimate, ok & np.isfinite(estimate).all(axis=1)
+
+    def __init__(self, frame, points, settings, point_levels, sides, lip_ids):
+        self.points = np.asarray(points, np.float64)
+        self.point_levels = point_levels
+        half = settings.window_px // 2
+        grid = np.arange(-half, half + 1, dtype=np.float32)
+        xs, ys = np.meshgrid(grid, grid)
+        self.offsets = np.stack([xs.ravel(), ys.ravel()], -1)
+        self.levels = []
+        for level in range(int(point_levels.max()) + 1):
+            scale = 2.0 ** level
+            image, gradient_x, gradient_y = frame.levels[level]
+            # pixel centres at integers on every level: x_level = (x + 0.5) / scale - 0.5
+            at = ((self.points + 0.5) / scale - 0.5).astype(np.float32)[:, None] + self.offsets[None]
+            patches = _sample_image(image, at)
+            gx, gy = _sample_image(gradient_x, at), _sample_image(gradient_y, at)
+            weights = _window_weights(self.offsets, patches, sides, lip_ids, settings.lip_band)
+            dx, dy = self.offsets[None, :, 0], self.offsets[None, :, 1]
+            jacobian = np.stack([gx * dx, gx * dy, gy * dx, gy * dy, gx, gy, patches, np.ones_like(patches)], -1)
+            weighted = (weights[..., None] * jacobian).transpose(0, 2, 1)  # (n, 8, k)
+            hessian = (weighted @ jacobian).astype(np.float64)
+            smallest = np.linalg.eigvalsh(hessian[:, 4:6, 4:6])[:, 0] / weights.sum(axis=1)
+            hessian += 1e-3 * np.eye(8)
+            operator = (np.linalg.inv(hessian).astype(np.float32) @ weighted)
+            self.levels.append((patches, weights, operator, smallest > settings.min_texture ** 2 / 64))
+
+    def track(self, frame, start, affine, settings):
+        """Align every window with ``frame`` from ``start`` (n, 2) and ``affine`` (n, 2, 2).
+
+        Returns (points (n, 2), affine (n, 2, 2), weighted normalized correlation (n,), ok (n,)).
+        """
+        centres = np.asarray(start, np.float64).copy()
+        affine = np.asarray(affine, np.float64).copy()
+        ok = np.ones(len(centres), bool)
+        for level in range(len(self.levels) - 1, -1, -1):
+            scale = 2.0 ** level
+            patches, weights, operator, textured = self.levels[level]
+            image = frame.levels[level][0]
+            active = np.flatnonzero(self.point_levels >= level)
+            ok[active] &= textured[active]
+            at_level = (centres + 0.5) / scale - 0.5
+            gain = np.zeros((len(centres), 1), np.float32)
+            bias = np.zeros((len(centres), 1), np.float32)
+            for _ in range(settings.iterations):
+                at = at_level[active, None, :] + self.offsets[None] @ affine[active].transpose(0, 2, 1)
+                residual = (_sample_image(image, at) - (1 + gain[active]) * patches[active] - bias[active])
+                step = (operator[active] @ residual[..., None])[..., 0].astype(np.float64)
+                step[:, 4:6] = np.clip(step[:, 4:6], -1.0, 1.0)
+                # inverse composition: W <- W o dW^-1
+                increment = np.eye(2) + step[:, :4].reshape(-1, 2, 2)
+                affine[active] = affine[active] @ np.linalg.inv(increment)
+                at_level[active] -= np.einsum("nij,nj->ni", affine[active], step[:, 4:6])
+                gain[active, 0] += step[:, 6]
+                bias[active, 0] += step[:, 7]
+                moving = (np.abs(step[:, 4:6]).max(axis=1) >= settings.epsilon_px / scale) | (
+                    np.abs(step[:, :4]).max(axis=1) >= 1e-3)
+                active = active[moving]
+                if not len(active):
+                    break
+            centres = (at_level + 0.5) * scale - 0.5
+        patches, weights, _, _ = self.levels[0]
+        warped = _sample_image(frame.levels[0][0], centres[:, None, :] + self.offsets[None] @ affine.transpose(0, 2, 1))
+        return centres, affine, _weighted_correlation(warped, patches, weights), ok & np.isfinite(centres).all(axis=1)
+
+
+def _weighted_correlation(first, second, weights):
+    """Weighted normalized cross-correlation of (n, k) patches: (n,)."""
+    total = weights.sum(axis=1, keepdims=True)
+    first = first - (weights * first).sum(axis=1, keepdims=True) / total
+    second = second - (weights * second).sum(axis=1, keepdims=True) / total
+    return (weights * first * second).sum(axis=1) / np.sqrt(
+        (weights * first ** 2).sum(axis=1) * (weights * second ** 2).sum(axis=1) + 1e-9)
 
 
 class _Stepper:
-    """Tracks points from one frame to the next (LK, FB check, dense fallback, template refinement)."""
+    """Tracks points from one frame to the next: LK prediction with FB check, dense fallback, template alignment."""
 
     def __init__(self, settings, size):
         self.s = settings
         self.size = size  # (width, height)
         self.window = (settings.window_px, settings.window_px)
-        self.criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, settings.iterations, settings.epsilon_px)
-        self.dense = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
-        self.one_sided_ids = np.array(sorted(ONE_SIDED_WINDOWS) if settings.one_sided else [], np.int64)
-        self.one_sided_window = _window(settings.one_sided_window_px,
-                                        [ONE_SIDED_WINDOWS[i] for i in self.one_sided_ids])
-        self.full_ids = np.setdiff1d(np.arange(POINT_COUNT), self.one_sided_ids)
-        self.lip_guides = np.setdiff1d(np.array(OUTER_LIP), self.one_sided_ids)
-        self.eye_guides = np.setdiff1d(np.array(BROWS + NOSE), self.one_sided_ids)
-        self.inner_lip_rows = np.isin(self.one_sided_ids, INNER_LIP)
+        self.criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        self.dense = cv2.DISOpticalFlow_create(settings.dense_preset)
+        self.point_levels = np.full(POINT_COUNT, settings.template_levels, np.int64)
+        self.point_levels[list(MOUTH_POINTS)] = settings.mouth_template_levels
+        self.sides = dict(BOUNDARY_SIDES) if settings.boundary_windows else {}
+        self.inner_lip = np.array(INNER_LIP) if settings.boundary_windows else np.zeros(0, np.int64)
 
     def frame(self, gray):
-        return _Frame(gray, self.s.one_sided_levels)
+        return _Frame(gray, int(self.point_levels.max()))
 
-    def lucas_kanade(self, source, target, points, guess=None, levels=None):
-        """OpenCV pyramidal LK of float (n, 2) points from gray ``source`` to ``target``: (points, ok)."""
-        points = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 1, 2)
-        flags = 0
-        if guess is not None:
-            guess = np.ascontiguousarray(guess, dtype=np.float32).reshape(-1, 1, 2).copy()
-            flags = cv2.OPTFLOW_USE_INITIAL_FLOW
+    def template(self, frame, points):
+        return _Template(frame, points, self.s, self.point_levels, self.sides, set(self.inner_lip.tolist()))
+
+    def lucas_kanade(self, source, target, points):
+        """OpenCV pyramidal LK of (n, 2) points from gray ``source`` to ``target``: (points, ok)."""
         moved, status, _ = cv2.calcOpticalFlowPyrLK(
-            source, target, points, guess, winSize=self.window,
-            maxLevel=self.s.levels if levels is None else levels, criteria=self.criteria, flags=flags,
-            minEigThreshold=1e-4)
+            source, target, np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 1, 2), None,
+            winSize=self.window, maxLevel=self.s.levels, criteria=self.criteria, minEigThreshold=1e-4)
         moved = moved.reshape(-1, 2).astype(np.float64)
         return moved, (status.ravel() == 1) & np.isfinite(moved).all(axis=1)
-
-    def one_sided(self, source, target, points, guess, levels):
-        offsets, weights = self.one_sided_window
-        return _lucas_kanade_float(source, target, points, guess, offsets, weights, levels, 20, 0.01)
 
     def dense_flow(self, previous_gray, gray, points):
         """Dense-flow estimate at ``points`` (n, 2): (moved (n, 2), round-trip error (n,))."""
@@ -468,7 +481,8 @@ class _Stepper:
     def step(self, previous, current, points, template):
         """Track (n, 2) ``points`` from ``previous`` to ``current`` (_Frame each).
 
-        ``template`` is (_Frame, points) of the last keyframe, or None. Returns (points, flags, fb_error_px).
+        ``template`` is the last keyframe's (_Template, affine (n, 2, 2)) or None; its affine is updated in
+        place where the alignment is accepted. Returns (points, flags, fb_error_px).
         """
         s = self.s
         forward, ok_forward = self.lucas_kanade(previous.gray, current.gray, points)
@@ -480,61 +494,28 @@ class _Stepper:
         # also look alike
         similar = _correlation(previous.gray, points, current.gray, forward, s.window_px)
         failed = ~((fb_error <= s.fb_threshold_px) & (similar >= s.min_correlation))
+        flags[failed] |= DENSE
+        # the inner lips lie on a motion boundary (lip against cavity and teeth), where a full LK window
+        # mixes two motions: they always take the dense flow's prediction
+        dense = failed.copy()
+        dense[self.inner_lip] = True
         estimate = forward.copy()
-        if failed[self.full_ids].any():
-            failed[self.one_sided_ids] = False  # these are re-tracked below
-            moved, dense_error = self.dense_flow(previous.gray, current.gray, points[failed])
-            estimate[failed] = moved
-            fb_error[failed] = dense_error
-            flags[failed] |= DENSE
-            similar = _correlation(previous.gray, points[failed], current.gray, moved, s.window_px)
-            flags[np.flatnonzero(failed)[~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))]] |= LOST
-        if len(self.one_sided_ids):
-            self.track_one_sided(previous, current, points, estimate, flags, fb_error)
+        moved, dense_error = self.dense_flow(previous.gray, current.gray, points[dense])
+        estimate[dense] = moved
+        fb_error[dense] = dense_error
+        similar = _correlation(previous.gray, points[dense], current.gray, moved, s.window_px)
+        unreliable = ~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))
+        flags[np.flatnonzero(dense)[unreliable]] |= LOST
         flags[self.texture(current.gray, estimate) < s.min_texture] |= LOST
-        if s.refine and template is not None:
-            estimate, refined = self.refine(current, estimate, template, flags)
-            flags[refined] |= REFINED
+        if template is not None:
+            keyframe, affine = template
+            aligned, new_affine, score, ok = keyframe.track(current, estimate, affine, s)
+            accepted = ok & (score >= s.min_template_correlation) & (
+                np.linalg.norm(aligned - estimate, axis=1) <= s.template_radius_px)
+            estimate[accepted] = aligned[accepted]
+            affine[accepted] = new_affine[accepted]
+            flags[accepted] = (flags[accepted] & ~np.uint8(LOST)) | REFINED
         return estimate, flags, fb_error.astype(np.float32)
-
-    def track_one_sided(self, previous, current, points, estimate, flags, fb_error):
-        """Re-track the one-sided points in place, starting from the motion of the outer lip."""
-        ids, s = self.one_sided_ids, self.s
-        # start from the median motion of neighbours that full windows track well: the outer lip for the
-        # inner lip, brows and nose for the eyes (the points' own full-window estimates are the ones that mix
-        # two motions)
-        guess = points[ids].copy()
-        for rows, guides in ((self.inner_lip_rows, self.lip_guides), (~self.inner_lip_rows, self.eye_guides)):
-            usable = guides[(flags[guides] & LOST) == 0]
-            if len(usable):
-                guess[rows] += np.median(estimate[usable] - points[usable], axis=0)
-        moved, ok = self.one_sided(previous, current, points[ids], guess, s.one_sided_levels)
-        back, ok_back = self.one_sided(current, previous, moved, points[ids], 0)
-        error = np.linalg.norm(back - points[ids], axis=1)
-        error[~(ok & ok_back)] = np.inf
-        estimate[ids] = np.where(ok[:, None], moved, guess)
-        fb_error[ids] = error
-        flags[ids[~(error <= s.fb_threshold_px)]] |= DENSE  # here: fell back on the outer lip's motion
-        flags[ids[~(error <= s.lost_fb_px)]] |= LOST
-
-    def refine(self, current, estimate, template, flags):
-        """Pull estimates onto the template's appearance where that is consistent: (estimate, refined mask)."""
-        s = self.s
-        template_frame, template_points = template
-        pulled, ok = self.lucas_kanade(template_frame.gray, current.gray, template_points, guess=estimate,
-                                       levels=s.refine_levels)
-        back, ok_back = self.lucas_kanade(current.gray, template_frame.gray, pulled, guess=template_points,
-                                          levels=s.refine_levels)
-        ids = self.one_sided_ids
-        if len(ids):
-            pulled[ids], ok[ids] = self.one_sided(template_frame, current, template_points[ids], estimate[ids], 0)
-            back[ids], ok_back[ids] = self.one_sided(current, template_frame, pulled[ids], template_points[ids], 0)
-        closes = np.linalg.norm(back - template_points, axis=1) <= s.fb_threshold_px
-        near = np.linalg.norm(pulled - estimate, axis=1) <= s.refine_radius_px
-        refined = ok & ok_back & closes & near & ((flags & LOST) == 0)
-        out = estimate.copy()
-        out[refined] += s.refine_weight * (pulled[refined] - estimate[refined])
-        return out, refined
 
 
 def _correlation(first, first_points, second, second_points, window_px):
@@ -548,6 +529,7 @@ def _correlation(first, first_points, second, second_points, window_px):
         patch_b -= patch_b.mean()
         scores[row] = (patch_a * patch_b).sum() / max(np.sqrt((patch_a ** 2).sum() * (patch_b ** 2).sum()), 1e-9)
     return scores
+
 
 
 def _sample(flow, points):
@@ -681,7 +663,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
             if next_key is None:
                 span = []
         if index in keys:
-            template = (current, points.copy())
+            template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
         previous = current
         progress.update()
     progress.close()
@@ -710,7 +692,7 @@ def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, 
     watch_both = _LossWatch(watch.s, watch.size, watch.name)
     current = stepper.frame(span[-1])
     points = keys[stop].copy()
-    template = (current, points.copy())
+    template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
     length = stop - start
     for frame in range(stop - 1, start, -1):
         following = current

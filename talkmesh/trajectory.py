@@ -174,7 +174,7 @@ class PhonemeModels:
         means = np.zeros((len(labels), self.dimensions))
         variances = np.zeros_like(means)
         phone_index = np.full(len(labels), -1, np.int64)
-        reported = set()
+        reported = self.__dict__.setdefault("_reported_back_offs", set())  # say it once per model
         for label, start, stop in segments(labels):
             mean, variance, source = self.lookup(label)
             means[start:stop], variances[start:stop] = mean, variance
@@ -183,7 +183,7 @@ class PhonemeModels:
                 phone_index[start:stop] = self.phones.index(normalized)
             elif normalized not in reported:
                 reported.add(normalized)
-                log.warning(f"phoneme {label!r} was never seen in the corpus: using the model of {source}")
+                log.warning(f"phoneme {str(label)!r} was never seen in the corpus: using the model of {source}")
         return means, variances, phone_index
 
     def to_arrays(self, prefix="phoneme_"):

@@ -102,7 +102,7 @@ def test_analysis_then_synthesis_reproduces_held_out_frames(corpus, model):
     image = mmm.synthesize(model, alpha, beta)
     assert mmm.psnr_db(image, mmm.to_float_image(images[140]), model.mask) > 30
     # chunks give the same parameters as one range
-    chunk = mmm.analyze_frames(model, images, flows, start=130, stop=135, iterations=3)
+    chunk = mmm.analyze_frames(model, images, flows, start=130, stop=135, iterations=2)
     np.testing.assert_allclose(chunk.parameters, result.parameters[10:15], atol=1e-6)
 
 
