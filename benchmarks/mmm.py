@@ -80,16 +80,17 @@ def stage_build(work):
     return build_s
 
 
-def stage_analyze(work, chunk=0, chunks=1, iterations=2):
+def stage_analyze(work, chunk=0, chunks=1, iterations=2, prior=1.0):
     model = mmm.load_model(work / "model.npz")
     count = VideoReader(RESULTS / "corpus" / "mouth.mkv").frame_count
     start, stop = count * chunk // chunks, count * (chunk + 1) // chunks
     started = time.perf_counter()
     result = mmm.analyze_frames(model, RESULTS / "corpus" / "mouth.mkv", flow_paths(), start, stop,
-                                iterations=iterations)
+                                iterations=iterations, prior=prior)
     seconds = time.perf_counter() - started
     np.savez(work / f"analysis_{chunk:03d}_of_{chunks:03d}.npz", frames=result.frames,
-             parameters=result.parameters, psnr_db=result.psnr_db, seconds=seconds)
+             parameters=result.parameters, psnr_db=result.psnr_db, seconds=seconds,
+             prior=prior, iterations=iterations)
     return (stop - start) / seconds
 
 
@@ -135,15 +136,33 @@ def ssim(image, truth, mask):
 
 
 def true_mouth_crops(utterance, box):
-    """The true render of a held-out sentence in the stabilized analysis frame, cropped to the mouth box."""
+    """The true render of a held-out sentence in the corpus's stabilized frame, cropped to the mouth box.
+
+    The true homographies of a recording are relative to its own first frame, and a held-out sentence starts
+    in another head pose than the corpus. So its first frame is registered onto the corpus's first
+    stabilized frame once (ECC homography on the face outside the mouth box, started from the true feature
+    points' homography); every frame is then brought in by its true homography composed with that.
+    """
     truth = np.load(RESULTS / "demo" / "truth" / "heldout" / f"{utterance}.npz")
+    corpus_truth = np.load(RESULTS / "demo" / "truth" / "corpus.npz")
     size = stabilize.ANALYSIS_SIZE
-    homographies = stabilize.scale_homographies(truth["homography"], tuple(int(v) for v in truth["image_size"]),
-                                                size)
+    full = tuple(int(v) for v in truth["image_size"])
+    homographies = stabilize.scale_homographies(truth["homography"], full, size)
+    frames = [cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
+              for _, _, frame in VideoReader(RESULTS / "demo" / "heldout" / utterance / "video.mp4")]
+    template = next(iter(VideoReader(RESULTS / "corpus" / "stabilized.mkv")))[2]
+    start, _ = cv2.findHomography(corpus_truth["points"][0], truth["points"][0], 0)
+    start = stabilize.scale_homographies(start, full, size)
+    mask = np.load(RESULTS / "corpus" / "head_motion.npz")["mask"].astype(np.uint8)
+    x0, y0, x1, y1 = (int(v) for v in box)
+    mask[y0:y1, x0:x1] = 0
+    grey = [cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float32) for image in (template, frames[0])]
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-6)
+    _, align = cv2.findTransformECC(grey[0], grey[1], start.astype(np.float32), cv2.MOTION_HOMOGRAPHY, criteria,
+                                    mask, 3)
     crops = []
-    for index, _, frame in VideoReader(RESULTS / "demo" / "heldout" / utterance / "video.mp4"):
-        small = cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
-        still = stabilize.stabilize_frame(small, homographies[index])
+    for index, frame in enumerate(frames):
+        still = stabilize.stabilize_frame(frame, homographies[index] @ align.astype(np.float64))
         crops.append(mmm.to_float_image(np.ascontiguousarray(stabilize.crop_box(still, box))))
     return crops
 
@@ -178,8 +197,11 @@ def stage_evaluate(work):
     sample = np.flatnonzero(masks["test"])[::10]
     crops = read_frames(RESULTS / "corpus" / "mouth.mkv", indices=sample)
     flows = mmm.FlowSource(flow_paths())
-    analyzer = mmm._Analyzer(model, 1e-3, 0, 10)
-    figures["analysis_psnr_db_test_flow_start_only_mean"] = round(float(np.mean(
+    with np.load(sorted(work.glob("analysis_*_of_*.npz"))[0]) as first:
+        prior, iterations = float(first["prior"]), int(first["iterations"])
+    figures["analysis_prior"], figures["analysis_iterations"] = prior, iterations
+    analyzer = mmm._Analyzer(model, prior, 4, 10)
+    figures["analysis_psnr_db_test_sample_4_lm_iterations_mean"] = round(float(np.mean(
         [analyzer.fit(crop, flows[index])[1] for crop, index in zip(crops, sample)])), 2)
     figures["synthesis_fps_1_thread"] = round(synthesis_speed(model, parameters[:300], 1), 1)
     figures["synthesis_fps_2_threads"] = round(synthesis_speed(model, parameters[:300], 2), 1)
@@ -243,6 +265,7 @@ def main(argv=None):
     parser.add_argument("--chunk", type=int, default=0)
     parser.add_argument("--chunks", type=int, default=1)
     parser.add_argument("--iterations", type=int, default=2, help="analysis LM iterations")
+    parser.add_argument("--prior", type=float, default=1.0, help="analysis prior weight")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     work = Path(args.work)
@@ -250,7 +273,7 @@ def main(argv=None):
     if args.stage in ("build", "all"):
         print(f"build: {stage_build(work):.1f} s")
     if args.stage in ("analyze", "all"):
-        print(f"analysis: {stage_analyze(work, args.chunk, args.chunks, args.iterations):.2f} frames/s")
+        print(f"analysis: {stage_analyze(work, args.chunk, args.chunks, args.iterations, args.prior):.2f} frames/s")
     if args.stage in ("evaluate", "all"):
         return write_result("mmm", stage_evaluate(work))
 

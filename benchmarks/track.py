@@ -6,7 +6,8 @@ demo``). Prints the figures and writes ``results/benchmarks/track.json``:
 - ``frames_per_s``: :func:`talkmesh.track.track_points` including decoding, one stream;
 - ``error_mean_px``, ``error_p95_px``, and the same in % of the inter-ocular distance (outer eye corners, frame 0);
 - ``drift_px_per_100_frames``: slope of the per-frame mean error over time;
-- the same without drift control (``refine=False``), and per region.
+- per region (inner lips and the rest), and the same figures for variants: chained only (the keyframe
+  alignment never accepted), and without the one-sided windows of the boundary points.
 """
 import sys
 import time
@@ -57,9 +58,8 @@ def main():
         print(f"no held-out renders under {DEMO / 'heldout'}; run `snakemake --cores 2 demo` first")
         return None
     figures = {"videos": [str(v.relative_to(ROOT)) for v, _ in videos], **measure(videos)}
-    figures["without_drift_control"] = measure(videos, refine=False)
-    figures["without_one_sided_windows"] = measure(videos, one_sided=False)
-    figures["fb_threshold_2px"] = measure(videos, fb_threshold_px=2.0)
+    figures["chained_only"] = measure(videos, min_template_correlation=2.0)
+    figures["without_boundary_windows"] = measure(videos, boundary_windows=False)
     return write_result("track", figures)
 
 

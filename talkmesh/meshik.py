@@ -67,6 +67,13 @@ class MeshIK:
         Temporal smoothing of the weights: a penalty ``smoothing * scale * |w - w_previous|^2``, where the
         scale is the mean squared gradient change of the examples, so ``smoothing=1`` makes one unit of
         weight change cost as much as an average example's deformation.
+    regularization : float
+        A penalty ``regularization * scale * |w - w_rest|^2`` (same scale as ``smoothing``) that pulls the
+        weights towards the rest pose: the ``k |w|^2`` term of Sumner et al. It decides the weights the
+        handles cannot tell, which a real example set always has (an expression that moves no handle, or
+        moves them only in depth when the targets are x,y only, or pairs such as jawLeft + jawRight and
+        mouthLeft + mouthRight that move the handles alike); without it those weights are arbitrary, and
+        with ``depth="blend"`` they set the handles' depth, so the solve can run off to infinity.
     max_iterations : int
         Gauss-Newton iterations per `solve` (nonlinear space).
     tolerance : float
@@ -85,7 +92,8 @@ class MeshIK:
     """
 
     def __init__(self, examples, faces, handles, reference=0, space="nonlinear", *, constraint_weight=None,
-                 depth="blend", smoothing=0.0, max_iterations=20, tolerance=5e-4, area_weighted=False):
+                 depth="blend", smoothing=0.0, regularization=1e-4, max_iterations=20, tolerance=5e-4,
+                 area_weighted=False):
         self.examples = _check_examples(examples, reference)
         self.faces = np.asarray(faces, dtype=np.int64)
         self.reference = int(reference)
@@ -100,7 +108,10 @@ class MeshIK:
             raise InputError("MeshIK constraint_weight", f"is {constraint_weight!r}",
                              "give a positive number, or None for hard constraints")
         self.space, self.depth, self.constraint_weight = space, depth, constraint_weight
+        if not regularization >= 0:
+            raise InputError("MeshIK regularization", f"is {regularization!r}", "give a number >= 0")
         self.max_iterations, self.smoothing = int(max_iterations), float(smoothing)
+        self.regularization = float(regularization)
         self.tolerance_distance = tolerance * np.linalg.norm(np.ptp(rest, axis=0))
 
         vertex_count, face_count = rest.shape[0], len(self.faces)
@@ -120,7 +131,11 @@ class MeshIK:
             self._stretches = np.ascontiguousarray(
                 stretches.transpose(1, 2, 3, 0) * face_scale[:, None, None, None])           # (m, 3, 3, k)
         deviation = (gradients - np.eye(3)) * face_scale[None, :, None, None]
-        self._smoothing_weight = self.smoothing * float(np.mean(np.sum(deviation ** 2, axis=(1, 2, 3))))
+        weight_scale = float(np.mean(np.sum(deviation ** 2, axis=(1, 2, 3))))
+        self._smoothing_weight = self.smoothing * weight_scale
+        self._regularization_weight = self.regularization * weight_scale
+        self._rest_weights = np.zeros(self._example_count)
+        self._rest_weights[self.reference] = 1.0
         edges = rest[self.faces[:, [1, 2, 0]]] - rest[self.faces]
         self._mean_edge = float(np.mean(np.linalg.norm(edges, axis=2)))
         self._mean_face_scale_squared = float(np.mean(face_scale ** 2))
@@ -214,7 +229,7 @@ class MeshIK:
         done here once, leaves two small matrix products per frame.
         """
         k, h = self._example_count, len(self.handles)
-        schur = self._smoothing_weight * np.eye(k)
+        schur = (self._smoothing_weight + self._regularization_weight) * np.eye(k)
         maps = []
         for block in mode.blocks:
             system = block.system
@@ -248,7 +263,7 @@ class MeshIK:
         inverse_schur, maps = mode.linear_maps
         block_inputs = [np.append(targets[:, block.target_column] if block.target_column is not None
                                   else np.zeros(0), 1.0) for block in mode.blocks]
-        right_side = self._smoothing_weight * self.weights
+        right_side = self._smoothing_weight * self.weights + self._regularization_weight * self._rest_weights
         for block_map, block_input in zip(maps, block_inputs):
             right_side = right_side - block_map.to_weights @ block_input
         self.weights = inverse_schur @ right_side
@@ -267,15 +282,18 @@ class MeshIK:
         for iteration in range(1, self.max_iterations + 1):
             reduced, positions, displacement = self._linearize(mode, inputs, weights)
             smoothing_residual = weights - previous_weights
-            objective = reduced[0, 0] + self._smoothing_weight * smoothing_residual @ smoothing_residual
+            rest_residual = weights - self._rest_weights
+            objective = reduced[0, 0] + self._smoothing_weight * smoothing_residual @ smoothing_residual \
+                + self._regularization_weight * rest_residual @ rest_residual
             if objective > best_objective * (1 + 1e-9):
                 # The Gauss-Newton model overshot (the objective rose): halve the step and try again.
                 step = step / 2
                 weights = best_weights + step
                 continue
             best_objective, best_weights = objective, weights
-            schur = reduced[1:, 1:] + self._smoothing_weight * np.eye(k)
-            step = -np.linalg.solve(schur, reduced[1:, 0] + self._smoothing_weight * smoothing_residual)
+            schur = reduced[1:, 1:] + (self._smoothing_weight + self._regularization_weight) * np.eye(k)
+            step = -np.linalg.solve(schur, reduced[1:, 0] + self._smoothing_weight * smoothing_residual
+                                    + self._regularization_weight * rest_residual)
             step_vertices = displacement @ step
             weights = weights + step
             if np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1))) < self.tolerance_distance:

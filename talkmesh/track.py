@@ -1,19 +1,27 @@
-"""48-point facial feature tracking: pyramidal Lucas-Kanade with checks, a dense fallback and keyframe correction.
+"""48-point facial feature tracking: Lucas-Kanade prediction with checks and a dense fallback, affine
+alignment with the keyframe's appearance, keyframe correction.
 
 The tracker follows the 48 points of :mod:`talkmesh.features` through a video (algorithms.md 4.1):
 
-1. **Frame to frame**: pyramidal Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) from frame t-1 to frame t, on
-   grayscale pyramids built once per frame and shared by every call.
-2. **Forward-backward check**: each point is tracked back from t to t-1; a point whose LK status fails or
-   whose round trip misses its start by more than ``fb_threshold_px`` is re-estimated from a dense flow
-   (``cv2.DISOpticalFlow`` on the points' box, sampled at the point with bilinear ``cv2.remap``) and flagged
-   ``DENSE``. When the dense flow's own round trip fails too, or the patch has no texture, it is ``LOST``.
-3. **Drift control**: the chained estimate is refined by Lucas-Kanade from the last keyframe's appearance
-   (the template: frame 0 or the latest correction) started at the estimate. Chained tracking is a random
-   walk whose error grows with time; the template pull bounds it. A refinement is used only when it stays
-   within ``refine_radius_px`` of the chained estimate and its own round trip closes, so a patch whose
-   appearance changed (an opening mouth) keeps the chained estimate.
-4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
+1. **Prediction, frame to frame**: pyramidal Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``) from frame t-1 to
+   frame t, with a **forward-backward check**: a point whose LK status fails, whose round trip misses its
+   start by more than ``fb_threshold_px`` or whose windows do not look alike takes a dense flow instead
+   (``cv2.DISOpticalFlow`` on the points' box, sampled with bilinear ``cv2.remap``) and is flagged ``DENSE``;
+   when the dense flow's own round trip fails too, or the patch has no texture, it is ``LOST``. The inner
+   lips always take the dense flow (a full LK window there mixes the lip's motion with the cavity's), and
+   along their edge they follow an affine fit of the outer lip's motion since the keyframe.
+2. **Alignment with the keyframe** (drift control): every point's window of the last keyframe (frame 0 or
+   the latest correction) is aligned with frame t by inverse-compositional Lucas-Kanade with an affine warp
+   and a gain and bias (:class:`_Template`), started at the prediction and at the point's previous warp,
+   on float images over one pyramid level (two for the mouth, whose points move up to 10 px a frame). Frame
+   t is measured against the keyframe, not against frame t-1, so errors do not accumulate; the affine warp
+   follows rotation, zoom and the stretch of the lips. Points on a motion boundary use their own side of
+   the window only (:data:`BOUNDARY_SIDES`). The alignment is kept (flag ``REFINED``) where its window
+   correlates with the keyframe's at ``min_template_correlation`` or better and it moved the prediction by
+   at most ``template_radius_px`` (``along_edge_radius_px`` along a one-sided window's edge); elsewhere (an
+   open mouth unlike the keyframe, a blink) the prediction stands, and the alignment takes over again as
+   soon as the appearance returns.
+3. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
    tracked forward from a and backward from b, and the two are blended linearly,
    ``P(t) = ((b - t) P_f(t) + (t - a) P_b(t)) / (b - a)``, so the error is zero at every keyframe.
 
@@ -32,7 +40,7 @@ import cv2
 import numpy as np
 
 from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, MOUTH
+from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, MOUTH, OUTER_LIP
 from talkmesh.io.atomic import atomic_path
 from talkmesh.progress import Progress, log
 
@@ -40,7 +48,7 @@ POINT_COUNT = len(FEATURE_NAMES)
 
 # Flags per point and frame, a bit mask (0 means tracked by Lucas-Kanade and passed every check).
 KEYFRAME = 1   # given: the initial points or a correction
-REFINED = 2    # pulled onto the template's appearance (drift control)
+REFINED = 2    # aligned with the keyframe's appearance (drift control)
 DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the dense flow was used
 LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
 FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost"}
@@ -119,6 +127,7 @@ class TrackerSettings:
     mouth_template_levels: int = 2
     min_template_correlation: float = 0.9
     template_radius_px: float = 15.0
+    along_edge_radius_px: float = 2.0
     boundary_windows: bool = True
     lip_band: float = 0.5
     lost_fb_px: float = 3.0
@@ -395,13 +404,13 @@ class _Template:
             gain = np.zeros((len(centres), 1), np.float32)
             bias = np.zeros((len(centres), 1), np.float32)
             for _ in range(settings.iterations):
-                at = at_level[active, None, :] + self.offsets[None] @ affine[active].transpose(0, 2, 1)
-                residual = (_sample_image(image, at) - (1 + gain[active]) * patches[active] - bias[active])
+                residual = (_sample_warped(image, at_level[active], affine[active], self.offsets)
+                            - (1 + gain[active]) * patches[active] - bias[active])
                 step = (operator[active] @ residual[..., None])[..., 0].astype(np.float64)
                 step[:, 4:6] = np.clip(step[:, 4:6], -1.0, 1.0)
                 # inverse composition: W <- W o dW^-1
                 increment = np.eye(2) + step[:, :4].reshape(-1, 2, 2)
-                affine[active] = affine[active] @ np.linalg.inv(increment)
+                affine[active] = affine[active] @ _invert_2x2(increment)
                 at_level[active] -= np.einsum("nij,nj->ni", affine[active], step[:, 4:6])
                 gain[active, 0] += step[:, 6]
                 bias[active, 0] += step[:, 7]
@@ -412,8 +421,26 @@ class _Template:
                     break
             centres = (at_level + 0.5) * scale - 0.5
         patches, weights, _, _ = self.levels[0]
-        warped = _sample_image(frame.levels[0][0], centres[:, None, :] + self.offsets[None] @ affine.transpose(0, 2, 1))
+        warped = _sample_warped(frame.levels[0][0], centres, affine, self.offsets)
         return centres, affine, _weighted_correlation(warped, patches, weights), ok & np.isfinite(centres).all(axis=1)
+
+
+def _sample_warped(image, centres, affine, offsets):
+    """Bilinear samples of ``image`` where window ``offsets`` (k, 2) land under ``centres + affine @ offset``
+    (centres (n, 2), affine (n, 2, 2)): (n, k) float32."""
+    centres, affine = centres.astype(np.float32), affine.astype(np.float32)
+    x, y = offsets[:, 0], offsets[:, 1]
+    return cv2.remap(image, centres[:, :1] + affine[:, 0, :1] * x + affine[:, 0, 1:] * y,
+                     centres[:, 1:] + affine[:, 1, :1] * x + affine[:, 1, 1:] * y, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+
+
+def _invert_2x2(matrices):
+    """Inverses of (n, 2, 2) matrices in closed form."""
+    inverse = np.empty_like(matrices)
+    inverse[:, 0, 0], inverse[:, 1, 1] = matrices[:, 1, 1], matrices[:, 0, 0]
+    inverse[:, 0, 1], inverse[:, 1, 0] = -matrices[:, 0, 1], -matrices[:, 1, 0]
+    return inverse / (matrices[:, 0, 0] * matrices[:, 1, 1] - matrices[:, 0, 1] * matrices[:, 1, 0])[:, None, None]
 
 
 def _weighted_correlation(first, second, weights):
@@ -438,6 +465,9 @@ class _Stepper:
         self.point_levels[list(MOUTH_POINTS)] = settings.mouth_template_levels
         self.sides = dict(BOUNDARY_SIDES) if settings.boundary_windows else {}
         self.inner_lip = np.array(INNER_LIP) if settings.boundary_windows else np.zeros(0, np.int64)
+        self.tangents = np.zeros((POINT_COUNT, 2))  # unit vector along a one-sided window's edge
+        for row, (x_sign, y_sign) in self.sides.items():
+            self.tangents[row] = (abs(y_sign), abs(x_sign))
 
     def frame(self, gray):
         return _Frame(gray, int(self.point_levels.max()))
@@ -472,11 +502,9 @@ class _Stepper:
         returned = moved + _sample(backward, moved)
         return moved + (x0, y0), np.linalg.norm(returned - local, axis=1)
 
-    def texture(self, gray, points):
-        """Standard deviation of gray levels in a window around each point: (n,)."""
-        half = self.s.window_px // 2
-        size = (2 * half + 1, 2 * half + 1)
-        return np.array([cv2.getRectSubPix(gray, size, (float(x), float(y))).std() for x, y in points])
+    def texture(self, image, points):
+        """Standard deviation of gray levels in a window around each point of a float image: (n,)."""
+        return _patches(image, points, self.s.window_px).std(axis=1)
 
     def step(self, previous, current, points, template):
         """Track (n, 2) ``points`` from ``previous`` to ``current`` (_Frame each).
@@ -492,7 +520,7 @@ class _Stepper:
         flags = np.zeros(len(points), np.uint8)
         # a round trip through two unrelated images can close (noise under an occluder), so the windows must
         # also look alike
-        similar = _correlation(previous.gray, points, current.gray, forward, s.window_px)
+        similar = _correlation(previous.levels[0][0], points, current.levels[0][0], forward, s.window_px)
         failed = ~((fb_error <= s.fb_threshold_px) & (similar >= s.min_correlation))
         flags[failed] |= DENSE
         # the inner lips lie on a motion boundary (lip against cavity and teeth), where a full LK window
@@ -503,33 +531,50 @@ class _Stepper:
         moved, dense_error = self.dense_flow(previous.gray, current.gray, points[dense])
         estimate[dense] = moved
         fb_error[dense] = dense_error
-        similar = _correlation(previous.gray, points[dense], current.gray, moved, s.window_px)
+        similar = _correlation(previous.levels[0][0], points[dense], current.levels[0][0], moved, s.window_px)
         unreliable = ~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))
         flags[np.flatnonzero(dense)[unreliable]] |= LOST
-        flags[self.texture(current.gray, estimate) < s.min_texture] |= LOST
+        flags[self.texture(current.levels[0][0], estimate) < s.min_texture] |= LOST
         if template is not None:
             keyframe, affine = template
+            if len(self.inner_lip):
+                # along their edge, the inner lips follow the outer lip (an affine fit of its motion since the
+                # keyframe); across it, the dense flow
+                outer = list(OUTER_LIP)
+                source = np.column_stack([keyframe.points[outer], np.ones(len(outer))])
+                motion = np.linalg.lstsq(source, estimate[outer], rcond=None)[0]
+                carried = np.column_stack([keyframe.points[self.inner_lip], np.ones(len(self.inner_lip))]) @ motion
+                tangent = self.tangents[self.inner_lip]
+                estimate[self.inner_lip] += tangent * ((carried - estimate[self.inner_lip]) * tangent).sum(
+                    axis=1, keepdims=True)
             aligned, new_affine, score, ok = keyframe.track(current, estimate, affine, s)
+            correction = aligned - estimate
+            # a one-sided window sees an edge, so it can slide along it (the aperture problem): along the
+            # edge it may correct the prediction only a little
+            along = np.abs((correction * self.tangents).sum(axis=1))
             accepted = ok & (score >= s.min_template_correlation) & (
-                np.linalg.norm(aligned - estimate, axis=1) <= s.template_radius_px)
+                np.linalg.norm(correction, axis=1) <= s.template_radius_px) & (along <= s.along_edge_radius_px)
             estimate[accepted] = aligned[accepted]
             affine[accepted] = new_affine[accepted]
             flags[accepted] = (flags[accepted] & ~np.uint8(LOST)) | REFINED
         return estimate, flags, fb_error.astype(np.float32)
 
 
-def _correlation(first, first_points, second, second_points, window_px):
-    """Normalized cross-correlation of the windows around corresponding points of two gray images: (n,)."""
-    size = (window_px, window_px)
-    scores = np.empty(len(first_points))
-    for row, (a, b) in enumerate(zip(first_points, second_points)):
-        patch_a = cv2.getRectSubPix(first, size, (float(a[0]), float(a[1]))).astype(np.float32)
-        patch_b = cv2.getRectSubPix(second, size, (float(b[0]), float(b[1]))).astype(np.float32)
-        patch_a -= patch_a.mean()
-        patch_b -= patch_b.mean()
-        scores[row] = (patch_a * patch_b).sum() / max(np.sqrt((patch_a ** 2).sum() * (patch_b ** 2).sum()), 1e-9)
-    return scores
+def _patches(image, points, window_px):
+    """Square windows of a float image around (n, 2) points, bilinear: (n, window_px ** 2) float32."""
+    half = window_px // 2
+    grid = np.arange(-half, half + 1, dtype=np.float32)
+    xs, ys = np.meshgrid(grid, grid)
+    return _sample_image(image, np.asarray(points, np.float32)[:, None, :] + np.stack([xs.ravel(), ys.ravel()], -1))
 
+
+def _correlation(first, first_points, second, second_points, window_px):
+    """Normalized cross-correlation of the windows around corresponding points of two float images: (n,)."""
+    a = _patches(first, first_points, window_px)
+    b = _patches(second, second_points, window_px)
+    a -= a.mean(axis=1, keepdims=True)
+    b -= b.mean(axis=1, keepdims=True)
+    return (a * b).sum(axis=1) / np.maximum(np.sqrt((a ** 2).sum(axis=1) * (b ** 2).sum(axis=1)), 1e-9)
 
 
 def _sample(flow, points):

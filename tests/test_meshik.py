@@ -148,3 +148,33 @@ def test_bad_inputs_raise_input_errors_that_say_what_to_fix():
         solver.solve(np.zeros((12, 3)))
     with pytest.raises(InputError, match="NaN"):
         solver.solve(np.full((13, 3), np.nan))
+
+
+def rig_like_examples():
+    """Examples with the weaknesses of a real blendshape rig (the demo rig's cheekPuff, jawForward and
+    jawLeft + jawRight = mouthLeft + mouthRight): one moves the handles in depth only, one moves a patch
+    between handles, and two pairs move everything alike."""
+    x, y = VERTICES[:, 0], VERTICES[:, 1]
+    bump = np.exp(-((x - 0.6) ** 2 + (y - 0.5) ** 2) / 0.08)
+    depth_only = VERTICES + np.column_stack([0 * x, 0 * x, 0.2 * bump])
+    patch = VERTICES + np.column_stack([0.03 * np.exp(-((x - 0.85) ** 2 + (y - 0.3) ** 2) / 0.002), 0 * x, 0 * x])
+    left = VERTICES + np.column_stack([0.08 * y * x, 0 * x, 0 * x])
+    right = VERTICES + np.column_stack([0 * x, 0.06 * x * x, 0 * x])
+    both = left + right - VERTICES
+    return EXAMPLES + [depth_only, patch, left, right, both, both + (left - VERTICES) * 1e-7]
+
+
+@pytest.mark.parametrize("space", ["linear", "nonlinear"])
+@pytest.mark.parametrize("columns", [2, 3])
+def test_weights_the_handles_cannot_tell_stay_bounded(space, columns):
+    # Regression: on the demo rig the linear space with x,y targets put weights of 1e11 on such examples
+    # (a singular Schur complement), and depth="blend" turned them into vertices 1e12 % of the face away.
+    examples = rig_like_examples()
+    heldout = VERTICES + 0.5 * (EXAMPLES[2] - VERTICES) + 0.7 * (examples[-3] - VERTICES)
+    solver = MeshIK(examples, FACES, HANDLES, space=space)
+    solved = solver.solve(heldout[HANDLES, :columns])
+    assert np.abs(solver.weights).max() < 3
+    flat = max_error(harmonic_deform(VERTICES, FACES, HANDLES, heldout[HANDLES, :columns]), heldout)
+    assert max_error(solved, heldout) < 0.5 * flat
+    if columns == 3:
+        assert max_error(solved, heldout) < 0.01 * SIZE

@@ -66,14 +66,14 @@ def test_tracks_known_motion_to_sub_pixel_accuracy(sequence):
     error = errors(result, truth)
     assert result.points.shape == (40, 48, 2) and result.flags.shape == (40, 48)
     assert result.fb_error_px.shape == (40, 48)
-    full = np.setdiff1d(np.arange(48), sorted(track.ONE_SIDED_WINDOWS))
-    # full windows: a few hundredths of a pixel; one-sided windows (translation only, centred half a window
-    # away from their point) pick up a little of the 1.5 degree rotation and 2 % zoom
-    assert error[:, full].mean() < 0.06 and np.percentile(error[:, full], 95) < 0.15
-    assert error.mean() < 0.12 and np.percentile(error, 95) < 0.35
+    full = np.setdiff1d(np.arange(48), sorted(track.BOUNDARY_SIDES))
+    # affine alignment with the first frame follows the 1.5 degree rotation and 2 % zoom, on full windows and
+    # on one-sided ones alike (measured 0.025 px mean, 0.049 px 95th percentile on full windows; 0.028 px overall)
+    assert error[:, full].mean() < 0.04 and np.percentile(error[:, full], 95) < 0.08
+    assert error.mean() < 0.045 and np.percentile(error, 95) < 0.1
     assert result.status.all()
-    # drift control: the last frames are as good as the average
-    assert error[-10:].mean() < 0.12
+    # no drift: the last frames are as good as the average
+    assert error[-10:].mean() < 0.045
 
 
 def test_forward_backward_check_flags_points_under_an_occluding_patch(sequence):
@@ -86,7 +86,7 @@ def test_forward_backward_check_flags_points_under_an_occluding_patch(sequence):
     for index in occluded_frames:  # a patch of fresh noise, different in every frame
         frames[index][y0:y0 + 60, x0:x0 + 60] = rng.integers(0, 255, (60, 60, 1), dtype=np.uint8)
     result = track.track_points(frames, truth[0])
-    full = np.isin(np.arange(48), sorted(track.ONE_SIDED_WINDOWS), invert=True)
+    full = np.isin(np.arange(48), sorted(track.BOUNDARY_SIDES), invert=True)
     # (a one-sided window whose side lies outside the patch rightly keeps tracking)
     inside = lambda t: (np.abs(truth[t] - centre).max(axis=1) < 14) & full
     flagged = (result.flags & (track.DENSE | track.LOST)) != 0
@@ -211,10 +211,10 @@ def test_tracks_a_studio_render_within_half_a_pixel_without_drift(studio_take):
     error = errors(result, truth)
     inner = list(INNER_LIP)
     others = np.setdiff1d(np.arange(48), inner)
-    # measured 0.60 px overall, 0.49 px without the inner lips (the brief's goal was 0.5 overall)
-    assert error.mean() <= 0.7
-    assert error[:, others].mean() <= 0.55
-    assert error[:, inner].mean() <= 2.0  # the inner lip contour, where teeth and cavity appear
+    # measured 0.19 px overall, 0.17 px without the inner lips, 0.28 px on the inner lips
+    assert error.mean() <= 0.25
+    assert error[:, others].mean() <= 0.22
+    assert error[:, inner].mean() <= 0.4  # the inner lip contour, where teeth and cavity appear
     rigid = [FEATURE_INDEX[name] for name in ("right_brow_inner", "left_brow_inner", "nose_bridge", "nose_tip")]
-    assert error[-10:, rigid].mean() < 0.6
-    assert np.polyfit(np.arange(40), error[:, others].mean(axis=1), 1)[0] < 0.02
+    assert error[-10:, rigid].mean() < 0.35
+    assert np.polyfit(np.arange(40), error.mean(axis=1), 1)[0] < 0.01

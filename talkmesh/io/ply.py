@@ -115,6 +115,10 @@ def read_ply(path):
     for element in elements:
         names = [prop[0] for prop in element["properties"]]
         has_list = any(len(prop) == 4 for prop in element["properties"])
+        triangles = _binary_triangles(body, cursor, element, order) if fmt != "ascii" else None
+        if triangles is not None:  # the common case, one numpy view instead of a loop over faces
+            polygons, cursor = triangles
+            continue
         if fmt != "ascii" and not has_list:
             dtype = np.dtype([(prop[0], order + _PLY_TYPES[prop[1]]) for prop in element["properties"]])
             size = dtype.itemsize * element["count"]
@@ -149,10 +153,27 @@ def read_ply(path):
             vertices = np.stack([columns["x"], columns["y"], columns["z"]], axis=1)
     if vertices is None:
         raise InputError(path, "PLY file has no vertex element", "re-export the mesh")
-    faces = triangulate_polygons(path, polygons, len(vertices))
+    faces = _checked_triangles(path, polygons, len(vertices)) if isinstance(polygons, np.ndarray) else \
+        triangulate_polygons(path, polygons, len(vertices))
     if not np.isfinite(vertices).all():
         raise InputError(path, "mesh has NaN or infinite vertex coordinates", "re-export the mesh")
     return vertices, faces
+
+
+def _binary_triangles(body, cursor, element, order):
+    """A binary face element whose polygons are all triangles, read at once: ((m, 3) ids, new cursor), or None."""
+    properties = element["properties"]
+    if element["name"] != "face" or len(properties) != 1 or len(properties[0]) != 4:
+        return None
+    _, _, count_type, index_type = properties[0]
+    dtype = np.dtype([("count", order + _PLY_TYPES[count_type]), ("index", order + _PLY_TYPES[index_type], (3,))])
+    size = dtype.itemsize * element["count"]
+    if cursor + size > len(body):
+        return None
+    table = np.frombuffer(body, dtype=dtype, count=element["count"], offset=cursor)
+    if not (table["count"] == 3).all():
+        return None
+    return table["index"].astype(np.int64), cursor + size
 
 
 def _read_scalar(path, body, tokens, cursor, type_name, order):
@@ -167,6 +188,12 @@ def _read_scalar(path, body, tokens, cursor, type_name, order):
     if cursor + dtype.itemsize > len(body):
         raise InputError(path, "PLY file is truncated", "re-export the mesh")
     return np.frombuffer(body, dtype=dtype, count=1, offset=cursor)[0].item(), cursor + dtype.itemsize
+
+
+def _checked_triangles(path, faces, vertex_count):
+    if faces.size and (faces.min() < 0 or faces.max() >= vertex_count):
+        raise InputError(path, f"a face refers to vertex {int(faces.max())}, but the mesh has {vertex_count} vertices", "re-export the mesh")
+    return faces
 
 
 def triangulate_polygons(path, polygons, vertex_count):
@@ -184,7 +211,7 @@ def triangulate_polygons(path, polygons, vertex_count):
             triangles.append((polygon[0], polygon[corner], polygon[corner + 1]))
     faces = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     if faces.size and (faces.min() < 0 or faces.max() >= vertex_count):
-        raise InputError(path, f"a face refers to vertex {int(faces.max())} of {vertex_count}", "re-export the mesh")
+        raise InputError(path, f"a face refers to vertex {int(faces.max())}, but the mesh has {vertex_count} vertices", "re-export the mesh")
     return faces
 
 
