@@ -51,7 +51,7 @@ def test_write_then_read_obj_round_trips_exactly(tmp_path):
     ("ply\nformat ascii 1.0\nelement vertex 3\n", "not an OBJ statement"),
     ("# only a comment\n", "no vertex"),
     ("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n", "vertex 1 has a NaN"),
-    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "refers to vertex 3 of 3"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "refers to vertex 3, but the mesh has 3 vertices"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "face index 0"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -1 -2 -4\n", "face index -4"),
     ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "not a vertex index"),
