@@ -134,6 +134,7 @@ class MeshIK:
         weight_scale = float(np.mean(np.sum(deviation ** 2, axis=(1, 2, 3))))
         self._smoothing_weight = self.smoothing * weight_scale
         self._regularization_weight = self.regularization * weight_scale
+        self._prior = self._regularization_weight * np.eye(self._example_count)
         self._rest_weights = np.zeros(self._example_count)
         self._rest_weights[self.reference] = 1.0
         edges = rest[self.faces[:, [1, 2, 0]]] - rest[self.faces]
@@ -229,7 +230,7 @@ class MeshIK:
         done here once, leaves two small matrix products per frame.
         """
         k, h = self._example_count, len(self.handles)
-        schur = (self._smoothing_weight + self._regularization_weight) * np.eye(k)
+        schur = self._smoothing_weight * np.eye(k) + self._prior
         maps = []
         for block in mode.blocks:
             system = block.system
@@ -263,7 +264,7 @@ class MeshIK:
         inverse_schur, maps = mode.linear_maps
         block_inputs = [np.append(targets[:, block.target_column] if block.target_column is not None
                                   else np.zeros(0), 1.0) for block in mode.blocks]
-        right_side = self._smoothing_weight * self.weights + self._regularization_weight * self._rest_weights
+        right_side = self._smoothing_weight * self.weights + self._prior @ self._rest_weights
         for block_map, block_input in zip(maps, block_inputs):
             right_side = right_side - block_map.to_weights @ block_input
         self.weights = inverse_schur @ right_side
@@ -284,16 +285,16 @@ class MeshIK:
             smoothing_residual = weights - previous_weights
             rest_residual = weights - self._rest_weights
             objective = reduced[0, 0] + self._smoothing_weight * smoothing_residual @ smoothing_residual \
-                + self._regularization_weight * rest_residual @ rest_residual
+                + rest_residual @ self._prior @ rest_residual
             if objective > best_objective * (1 + 1e-9):
                 # The Gauss-Newton model overshot (the objective rose): halve the step and try again.
                 step = step / 2
                 weights = best_weights + step
                 continue
             best_objective, best_weights = objective, weights
-            schur = reduced[1:, 1:] + (self._smoothing_weight + self._regularization_weight) * np.eye(k)
+            schur = reduced[1:, 1:] + self._smoothing_weight * np.eye(k) + self._prior
             step = -np.linalg.solve(schur, reduced[1:, 0] + self._smoothing_weight * smoothing_residual
-                                    + self._regularization_weight * rest_residual)
+                                    + self._prior @ rest_residual)
             step_vertices = displacement @ step
             weights = weights + step
             if np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1))) < self.tolerance_distance:

@@ -528,12 +528,13 @@ class _Stepper:
         dense = failed.copy()
         dense[self.inner_lip] = True
         estimate = forward.copy()
-        moved, dense_error = self.dense_flow(previous.gray, current.gray, points[dense])
-        estimate[dense] = moved
-        fb_error[dense] = dense_error
-        similar = _correlation(previous.levels[0][0], points[dense], current.levels[0][0], moved, s.window_px)
-        unreliable = ~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))
-        flags[np.flatnonzero(dense)[unreliable]] |= LOST
+        if dense.any():
+            moved, dense_error = self.dense_flow(previous.gray, current.gray, points[dense])
+            estimate[dense] = moved
+            fb_error[dense] = dense_error
+            similar = _correlation(previous.levels[0][0], points[dense], current.levels[0][0], moved, s.window_px)
+            unreliable = ~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))
+            flags[np.flatnonzero(dense)[unreliable]] |= LOST
         flags[self.texture(current.levels[0][0], estimate) < s.min_texture] |= LOST
         if template is not None:
             keyframe, affine = template
