@@ -173,12 +173,12 @@ def summarize(rows):
                      for figure in ("mean", "lip", "lip_max")} for method in methods}
 
 
-def speech_animation(case_rig_weights_names, frames=150, seed=3, fps=29.97):
+def speech_animation(shape_names, frames=60, seed=3, fps=29.97):
     """Blendshape weights of a random speech-like performance (the studio's coarticulation and blinks).
 
     Parameters
     ----------
-    case_rig_weights_names : list of str
+    shape_names : list of str
         The shape names, in weight order.
 
     Returns
@@ -196,11 +196,11 @@ def speech_animation(case_rig_weights_names, frames=150, seed=3, fps=29.97):
         phones.append((start, start + length, "SIL" if rng.random() < 0.08 else str(rng.choice(choices))))
         start += length
     times = np.arange(frames) / fps
-    return performance_weights(phones, times, list(case_rig_weights_names), rng)
+    return performance_weights(phones, times, list(shape_names), rng)
 
 
 def noise_study(case, sigmas_cm=(0.0, 0.05, 0.1, 0.2), constraint_weights=(None, 1.0, 0.1, 0.01),
-                spaces=SPACES, frames=150, columns=2, seed=5, **options):
+                spaces=SPACES, frames=60, columns=2, seed=5, **options):
     """Lip error of a speech-like animation against noise on the targets.
 
     ``case`` must be a blendshape set (examples[0] neutral, examples[i] = neutral + shape i at full weight);
