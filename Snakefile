@@ -13,6 +13,7 @@ configfile: Path(workflow.basedir) / "config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/demo.smk"
 include: "workflow/rules/corpus.smk"
+include: "workflow/rules/mmm.smk"
 include: "workflow/rules/animate.smk"
 include: "workflow/rules/metrics.smk"
 

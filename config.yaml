@@ -34,6 +34,11 @@ flow:
   method: dis_medium   # dense flow from the reference mouth image: dis_medium, dis_fast, farneback, deepflow
   chunks: 4            # parallel jobs over the corpus frames
 
+mmm:
+  prototypes: 46       # prototype mouth images of the Multidimensional Morphable Model
+  analysis_chunks: 4   # parallel jobs analyzing the corpus frames
+  analysis_prior: 1.0  # weight of the Gaussian prior of the analysis fit (larger: fewer wild blends)
+
 demo:
   seed: 0            # identity of the synthetic speaker (face proportions, skin, layout) and of the performance
   seconds: 90        # corpus length

@@ -88,16 +88,25 @@ def animation_targets(examples, handles, frames=FRAMES, seed=1):
     return examples[0, handles] + np.tensordot(weights, changes, axes=1)
 
 
-def time_frames(solver, targets):
-    """Median-free throughput: frames per second over the whole run (after one warm-up frame)."""
+CPU_FPS = {}  # the same runs' frames per CPU-second of this process, kept apart so the return value stays put
+
+
+def time_frames(solver, targets, label=None):
+    """Median-free throughput: frames per second over the whole run (after one warm-up frame).
+
+    Frames per second of this process's CPU time are kept in ``CPU_FPS[label]`` too: on a shared machine
+    (load above the core count) the wall-clock rate mostly measures the other jobs.
+    """
     solver.reset()
     solver.solve(targets[0])
     iterations = []
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     for frame_targets in targets[1:]:
         solver.solve(frame_targets)
         iterations.append(solver.iterations)
-    elapsed = time.perf_counter() - start
+    elapsed, elapsed_cpu = time.perf_counter() - start, time.process_time() - start_cpu
+    if label is not None:
+        CPU_FPS[label] = (len(targets) - 1) / elapsed_cpu
     return (len(targets) - 1) / elapsed, float(np.mean(iterations))
 
 
@@ -117,12 +126,16 @@ def benchmark_case(name, examples, faces, handles):
     result["factorization_s"] = time.perf_counter() - start
     del system
     nonlinear._systems.clear()
-    result["linear_fps"], _ = time_frames(linear, targets)
-    result["linear_xy_fps"], _ = time_frames(linear, targets[..., :2])
-    result["nonlinear_fps"], result["nonlinear_iterations_per_frame"] = time_frames(nonlinear, targets)
-    result["nonlinear_xy_fps"], result["nonlinear_xy_iterations_per_frame"] = time_frames(nonlinear, targets[..., :2])
+    CPU_FPS.clear()
+    result["linear_fps"], _ = time_frames(linear, targets, "linear")
+    result["linear_xy_fps"], _ = time_frames(linear, targets[..., :2], "linear_xy")
+    result["nonlinear_fps"], result["nonlinear_iterations_per_frame"] = time_frames(nonlinear, targets, "nonlinear")
+    result["nonlinear_xy_fps"], result["nonlinear_xy_iterations_per_frame"] = time_frames(
+        nonlinear, targets[..., :2], "nonlinear_xy")
     one_step = MeshIK(examples, faces, handles, max_iterations=1)
-    result["nonlinear_one_iteration_fps"], _ = time_frames(one_step, targets)
+    result["nonlinear_one_iteration_fps"], _ = time_frames(one_step, targets, "nonlinear_one_iteration")
+    result.update({f"{label}_cpu_fps": fps for label, fps in CPU_FPS.items()})
+    result["load_average_1min"] = os.getloadavg()[0]
     return result
 
 
@@ -138,7 +151,9 @@ def main():
         print(f"{name:14s} {figures['vertices']:5d} v  factor {1e3 * figures['factorization_s']:6.1f} ms  "
               f"linear {figures['linear_fps']:7.0f} fps  nonlinear {figures['nonlinear_fps']:5.1f} fps "
               f"({figures['nonlinear_iterations_per_frame']:.1f} it/frame; x,y {figures['nonlinear_xy_fps']:.1f} fps)  "
-              f"one iteration {figures['nonlinear_one_iteration_fps']:5.1f} fps", flush=True)
+              f"one iteration {figures['nonlinear_one_iteration_fps']:5.1f} fps  per CPU-second: linear "
+              f"{figures['linear_cpu_fps']:.0f}, nonlinear {figures['nonlinear_cpu_fps']:.1f} "
+              f"(x,y {figures['nonlinear_xy_cpu_fps']:.1f})  load {figures['load_average_1min']:.1f}", flush=True)
     with atomic_path(OUTPUT) as temporary:
         temporary.write_text(json.dumps(results, indent=2) + "\n")
     print(f"wrote {OUTPUT}")

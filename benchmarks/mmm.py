@@ -43,33 +43,13 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
 
 
-def corpus_split(labels):
-    """Frame masks (train, tune, test) and the utterance ranges of each."""
-    ranges = trajectory.utterance_ranges(labels)
-    sets = {"train": [], "tune": [], "test": []}
-    for number, span in enumerate(ranges):
-        if number % 5 == 2:
-            sets["test"].append(span)
-        elif number % 5 == 4:
-            sets["tune"].append(span)
-        else:
-            sets["train"].append(span)
-    masks = {}
-    for name, spans in sets.items():
-        mask = np.zeros(len(labels), bool)
-        for start, stop in spans:
-            mask[start:stop] = True
-        masks[name] = mask
-    return masks, sets
-
-
 def flow_paths():
     return sorted(glob.glob(str(RESULTS / "corpus" / "flow" / "*.exr")))
 
 
 def stage_build(work):
     labels = read_frame_labels(RESULTS / "corpus" / "frame_phones.tsv")
-    masks, _ = corpus_split(labels)
+    masks, _ = trajectory.corpus_split(labels)
     box = np.load(RESULTS / "corpus" / "head_motion.npz")["mouth_box"]
     started = time.perf_counter()
     model = mmm.build_model(RESULTS / "corpus" / "mouth.mkv", flow_paths(), train_frames=masks["train"],
@@ -179,7 +159,7 @@ def sentence_scores(model, parameters, crops):
 
 def stage_evaluate(work):
     labels = read_frame_labels(RESULTS / "corpus" / "frame_phones.tsv")
-    masks, sets = corpus_split(labels)
+    masks, sets = trajectory.corpus_split(labels)
     build = json.loads((work / "build.json").read_text())
     model = mmm.load_model(work / "model.npz")
     frames, parameters, psnr, analysis_seconds = load_analysis(work)

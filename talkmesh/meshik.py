@@ -156,6 +156,7 @@ class MeshIK:
             weights[self.reference] = 1.0
         self.weights = np.array(weights, dtype=np.float64)
         self.iterations = 0
+        self._contraction = 0.9
 
     def solve(self, targets):
         """Pose the mesh so that the handles reach ``targets``.
@@ -280,6 +281,9 @@ class MeshIK:
         previous_weights = self.weights.copy()
         weights, step = self.weights.copy(), np.zeros(k)
         best_objective, best_weights = np.inf, weights
+        # The returned vertices are off the optimum by about the next step, which Gauss-Newton shrinks by a
+        # ratio learnt from the previous solves' consecutive steps: stop when that predicted step is small.
+        last_step_size, ratios = None, []
         for iteration in range(1, self.max_iterations + 1):
             reduced, positions, displacement = self._linearize(mode, inputs, weights)
             smoothing_residual = weights - previous_weights
@@ -290,6 +294,7 @@ class MeshIK:
                 # The Gauss-Newton model overshot (the objective rose): halve the step and try again.
                 step = step / 2
                 weights = best_weights + step
+                last_step_size = None
                 continue
             best_objective, best_weights = objective, weights
             schur = reduced[1:, 1:] + self._smoothing_weight * np.eye(k) + self._prior
@@ -297,8 +302,15 @@ class MeshIK:
                                     + self._prior @ rest_residual)
             step_vertices = displacement @ step
             weights = weights + step
-            if np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1))) < self.tolerance_distance:
+            step_size = np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1)))
+            if last_step_size is not None and last_step_size > 0:
+                ratios.append(step_size / last_step_size)
+            last_step_size = step_size
+            # the steps still to come add up to about step_size * ratio / (1 - ratio)
+            if step_size * min(self._contraction / (1 - self._contraction), 1.0) < self.tolerance_distance:
                 break
+        if ratios:
+            self._contraction = float(np.clip(max(max(ratios), 0.5 * self._contraction), 0.05, 0.9))
         self.weights, self.iterations = weights, iteration
         return positions + step_vertices
 

@@ -104,6 +104,32 @@ def utterance_ranges(labels, min_silence_frames=10):
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
+def corpus_split(labels):
+    """Split the corpus's sentences: of every five, three build the model, one tunes the trajectory
+    settings and one is a test set nothing is fitted to (the first three go one to each).
+
+    Returns
+    -------
+    masks : dict of str to (T,) bool
+        ``train``, ``tune`` and ``test`` frame masks.
+    sets : dict of str to list of (start, stop)
+        The sentences' frame ranges in each set.
+    """
+    ranges = utterance_ranges(labels)
+    sets = {"train": [], "tune": [], "test": []}
+    roles = ("train", "tune", "test", "train", "train")  # any three sentences give each set one
+    for number, span in enumerate(ranges):
+        sets[roles[number % 5]].append(span)
+    masks = {}
+    for name, spans in sets.items():
+        mask = np.zeros(len(labels), bool)
+        for start, stop in spans:
+            mask[start:stop] = True
+        masks[name] = mask
+    return masks, sets
+
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Phoneme models
 

@@ -8,3 +8,8 @@ demo:
   rig: null
   supersample: 1
   film_chunks: 2
+
+mmm:
+  prototypes: 16
+  analysis_chunks: 2
+  analysis_prior: 1.0

@@ -72,12 +72,17 @@ def flow_chunk_files(wildcards=None):
     return [f"results/corpus/flow/{chunk:03d}.exr" for chunk in range(config["flow"]["chunks"])]
 
 
+def analysis_chunk_files(wildcards=None):
+    return [f"results/mmm/analysis/{chunk:03d}.npz" for chunk in range(config["mmm"]["analysis_chunks"])]
+
+
 def final_targets(wildcards=None):
     """What `snakemake` with no target builds: the demo when it is used, the corpus stages, the metrics
     wherever there is ground truth, and the alignment of every utterance."""
     targets = flow_chunk_files() + ["results/corpus/alignment.TextGrid"]
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
     targets += [f"results/drive/{name}/meshes" for name in DRIVE]
+    targets += [f"results/speech/{name}/mouth.mkv" for name in UTTERANCES]
     if USING_DEMO:
         targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json"]
     return targets

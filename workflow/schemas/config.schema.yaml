@@ -77,6 +77,13 @@ properties:
     properties:
       method: {enum: [dis_medium, dis_ultrafast, dis_fast, farneback, deepflow]}
       chunks: {type: integer, minimum: 1, maximum: 1024}
+  mmm:
+    type: object
+    additionalProperties: false
+    properties:
+      prototypes: {type: integer, minimum: 4, maximum: 200}
+      analysis_chunks: {type: integer, minimum: 1, maximum: 1024}
+      analysis_prior: {type: number, exclusiveMinimum: 0}
   demo:
     type: object
     additionalProperties: false
@@ -89,4 +96,4 @@ properties:
       rig: {type: ["string", "null"]}
       supersample: {type: integer, minimum: 1, maximum: 4}
       film_chunks: {type: integer, minimum: 1, maximum: 256}
-required: [corpus, meshes, tracking, meshik, utterances, drive, stabilize, flow, demo]
+required: [corpus, meshes, tracking, meshik, utterances, drive, stabilize, flow, mmm, demo]

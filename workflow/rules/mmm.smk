@@ -1,0 +1,93 @@
+"""The Multidimensional Morphable Model: build, analyze the corpus, learn trajectories, synthesize mouths."""
+
+
+rule mmm_build:
+    """Prototype mouths (PCA and k-means), their flows, and the shape and texture PCA."""
+    input:
+        mouth="results/corpus/mouth.mkv",
+        flows=flow_chunk_files(),
+        labels="results/corpus/frame_phones.tsv",
+        motion="results/corpus/head_motion.npz",
+    output:
+        "results/mmm/morphable.npz",
+    params:
+        prototypes=config["mmm"]["prototypes"],
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/mmm_build.log",
+    benchmark:
+        "results/benchmarks/mmm_build.tsv"
+    threads: 1
+    resources:
+        mem_mb=3000,
+    script:
+        "../scripts/mmm_build.py"
+
+
+rule mmm_analyze:
+    """The shape and texture parameters that reproduce each corpus frame of one chunk."""
+    input:
+        model="results/mmm/morphable.npz",
+        mouth="results/corpus/mouth.mkv",
+        flows=flow_chunk_files(),
+    output:
+        "results/mmm/analysis/{chunk}.npz",
+    params:
+        chunks=config["mmm"]["analysis_chunks"],
+        prior=config["mmm"]["analysis_prior"],
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/mmm_analyze/{chunk}.log",
+    benchmark:
+        "results/benchmarks/mmm_analyze/{chunk}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/mmm_analyze.py"
+
+
+rule mmm_train:
+    """Per-phoneme Gaussians in MMM space, with smoothness and variances trained on held-out sentences."""
+    input:
+        analysis=analysis_chunk_files(),
+        labels="results/corpus/frame_phones.tsv",
+    output:
+        model="results/mmm/model.npz",
+        metrics="results/metrics/mmm.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/mmm_train.log",
+    benchmark:
+        "results/benchmarks/mmm_train.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/mmm_train.py"
+
+
+rule synthesize_mouth:
+    """The mouth video of an utterance: its phoneme trajectory rendered by the MMM."""
+    input:
+        morphable="results/mmm/morphable.npz",
+        model="results/mmm/model.npz",
+        labels="results/speech/{utt}/frame_phones.tsv",
+    output:
+        "results/speech/{utt}/mouth.mkv",
+    params:
+        fps=SPEECH_FPS,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/synthesize_mouth/{utt}.log",
+    benchmark:
+        "results/benchmarks/synthesize_mouth/{utt}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/synthesize_mouth.py"

@@ -1,0 +1,8 @@
+"""Snakemake adapter for the mmm_build rule."""
+from talkmesh.progress import to_log
+from talkmesh.speech import build
+
+with to_log(snakemake.log[0]):
+    inputs = snakemake.input
+    build(inputs.mouth, inputs.flows, inputs.labels, inputs.motion, snakemake.output[0],
+          n_prototypes=snakemake.params.prototypes)

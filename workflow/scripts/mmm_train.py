@@ -1,0 +1,8 @@
+"""Snakemake adapter for the mmm_train rule."""
+from talkmesh.io.records import write_json
+from talkmesh.progress import to_log
+from talkmesh.speech import train
+
+with to_log(snakemake.log[0]):
+    figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model)
+    write_json(snakemake.output.metrics, figures)
