@@ -16,7 +16,8 @@ tracking:
   corrections: {}    # keyframe corrections per video name: {name: {frame: [[x, y] x 48]}}
 
 meshik:
-  space: nonlinear   # feature space of the example meshes: linear or nonlinear
+  space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
+  constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
   smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
 

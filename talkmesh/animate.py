@@ -45,7 +45,8 @@ def load_prepared(path):
         return {key: data[key] for key in data.files}
 
 
-def animate(prepared, points, out_folder, space="nonlinear", depth="blend", smoothing=0.0, where="the tracked points"):
+def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
+            where="the tracked points"):
     """Solve MeshIK for every frame of tracked points and write ``{frame:06d}.ply`` meshes.
 
     Parameters
@@ -56,7 +57,7 @@ def animate(prepared, points, out_folder, space="nonlinear", depth="blend", smoo
         Tracked points in image pixels; frame 0 is taken as the neutral expression.
     out_folder : str or Path
     space : {"linear", "nonlinear"}
-    depth, smoothing
+    constraint_weight, depth, smoothing
         As for :class:`talkmesh.meshik.MeshIK`.
 
     Returns
@@ -71,7 +72,7 @@ def animate(prepared, points, out_folder, space="nonlinear", depth="blend", smoo
     reference = int(prepared["reference"])
     solved, solved_faces, solved_handles = _handle_components(len(vertices[0]), faces, handles)
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
-                    depth=depth, smoothing=smoothing)
+                    constraint_weight=constraint_weight, depth=depth, smoothing=smoothing)
     offsets = vertices - vertices[reference]
     mapping = FeatureMapping.from_neutral(points[0], vertices[reference][handles])
     out_folder = Path(out_folder)

@@ -55,6 +55,7 @@ rule meshik_drive:
         weights="results/drive/{name}/weights.npz",
     params:
         space=config["meshik"]["space"],
+        constraint_weight=config["meshik"]["constraint_weight"],
         depth=config["meshik"]["depth"],
         smoothing=config["meshik"]["smoothing"],
     conda:

@@ -37,6 +37,7 @@ properties:
     additionalProperties: false
     properties:
       space: {enum: [linear, nonlinear]}
+      constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0}
       depth: {enum: [blend, free]}
       smoothing: {type: number, minimum: 0, maximum: 1}
   utterances:
