@@ -10,5 +10,6 @@ with to_log(snakemake.log[0]):
     with np.load(snakemake.input.track) as track:
         points = track["stabilized_points"]
     weights = animate(load_prepared(snakemake.input.examples), points, snakemake.output.meshes, space=params.space,
-                      constraint_weight=params.constraint_weight, depth=params.depth, smoothing=params.smoothing, where=snakemake.input.track)
+                      constraint_weight=params.constraint_weight, depth=params.depth, smoothing=params.smoothing,
+                      where=snakemake.input.track)
     write_npz(snakemake.output.weights, {"weights": weights})
