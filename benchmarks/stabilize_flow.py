@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from talkmesh.studio.textures import noise_texture
 from talkmesh import flow, stabilize  # noqa: E402
 from talkmesh.io.atomic import atomic_path  # noqa: E402
 
@@ -33,16 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def textured_image(seed, size=SIZE):
     """Multi-octave blurred noise, (h, w) uint8."""
-    rng = np.random.default_rng(seed)
-    width, height = size
-    image = np.zeros((height, width), np.float32)
-    for octave in range(6):
-        cell = 2 ** octave
-        noise = rng.normal(size=(height // cell + 2, width // cell + 2)).astype(np.float32)
-        image += cv2.resize(noise, (width + 2 * cell, height + 2 * cell), interpolation=cv2.INTER_CUBIC)[
-            cell:cell + height, cell:cell + width] * (0.7 ** octave)
-    image = cv2.GaussianBlur(image, (0, 0), 1.2)
-    return cv2.normalize(image, None, 25, 225, cv2.NORM_MINMAX).astype(np.uint8)
+    return noise_texture(seed, size, octaves=6, blur_px=1.2, grey_range=(25, 225))
+
 
 
 def load_videos():

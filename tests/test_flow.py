@@ -3,22 +3,14 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.studio.textures import noise_texture
 from talkmesh import flow
 
 
 def textured_image(seed, size=(160, 120)):
     """Multi-octave blurred noise, (h, w) uint8: texture at every scale, like skin under studio light."""
-    rng = np.random.default_rng(seed)
-    width, height = size
-    image = np.zeros((height, width), np.float32)
-    for octave in range(5):
-        cell = 2 ** octave
-        noise = rng.normal(size=(height // cell + 2, width // cell + 2)).astype(np.float32)
-        image += cv2.resize(noise, (width + 2 * cell, height + 2 * cell), interpolation=cv2.INTER_CUBIC)[
-            cell:cell + height, cell:cell + width] * (0.6 ** octave)
-    image = cv2.GaussianBlur(image, (0, 0), 1.0)
-    image = (image - image.min()) / (image.max() - image.min())
-    return (image * 220 + 20).astype(np.uint8)
+    return noise_texture(seed, size, decay=0.6)
+
 
 
 def smooth_flow(size=(160, 120)):

@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.studio.textures import noise_texture
 from talkmesh import stabilize
 from talkmesh.errors import InputError
 
@@ -14,17 +15,7 @@ SIZE = (320, 240)
 
 def textured_image(seed, size=SIZE):
     """Multi-octave blurred noise, (h, w) uint8."""
-    rng = np.random.default_rng(seed)
-    width, height = size
-    image = np.zeros((height, width), np.float32)
-    for octave in range(6):
-        cell = 2 ** octave
-        noise = rng.normal(size=(height // cell + 2, width // cell + 2)).astype(np.float32)
-        image += cv2.resize(noise, (width + 2 * cell, height + 2 * cell), interpolation=cv2.INTER_CUBIC)[
-            cell:cell + height, cell:cell + width] * (0.7 ** octave)
-    image = cv2.GaussianBlur(image, (0, 0), 1.2)
-    image = (image - image.min()) / (image.max() - image.min())
-    return (image * 200 + 25).astype(np.uint8)
+    return noise_texture(seed, size, octaves=6, blur_px=1.2, grey_range=(25, 225))
 
 
 def random_homography(rng, size=SIZE):

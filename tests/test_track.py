@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.studio.textures import noise_texture
 from talkmesh import track
 from talkmesh.errors import InputError
 from talkmesh.features import FEATURE_INDEX, INNER_LIP
@@ -15,16 +16,8 @@ SIZE = (320, 240)
 
 def textured_image(seed, size=(480, 400)):
     """Multi-octave blurred noise, (h, w) uint8."""
-    rng = np.random.default_rng(seed)
-    width, height = size
-    image = np.zeros((height, width), np.float32)
-    for octave in range(5):
-        cell = 2 ** octave
-        noise = rng.normal(size=(height // cell + 2, width // cell + 2)).astype(np.float32)
-        image += cv2.resize(noise, (width + 2 * cell, height + 2 * cell), interpolation=cv2.INTER_CUBIC)[
-            cell:cell + height, cell:cell + width] * (0.7 ** octave)
-    image = cv2.GaussianBlur(image, (0, 0), 1.0)
-    return cv2.normalize(image, None, 20, 235, cv2.NORM_MINMAX).astype(np.uint8)
+    return noise_texture(seed, size)
+
 
 
 def motion(index):

@@ -40,7 +40,7 @@ from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES
 from talkmesh.meshes import check_vertex_ids, load_examples
 from talkmesh.render import vertex_normals
 from talkmesh.studio.layout import Identity, smoothstep
-from talkmesh.studio.rig import Rig, build_rig
+from talkmesh.studio.rig import Rig, build_rig, fit_plane
 from talkmesh.studio.textures import TEXELS_PER_CM, cavity_texture, eye_texture, tongue_texture, value_noise
 
 log = logging.getLogger("talkmesh")
@@ -633,9 +633,4 @@ def rigid_face_plane(vertices, faces, features, face_area):
         cx, cy = eye[:, :2].mean(axis=0)
         half_width = 0.5 * np.ptp(eye[:, 0])
         chosen &= ((x - cx) / (half_width + 0.7)) ** 2 + ((y - cy) / 1.2) ** 2 > 1.0
-    rigid = vertices[chosen]
-    centre = rigid.mean(axis=0)
-    normal = np.linalg.svd(rigid - centre)[2][-1]
-    if normal[2] < 0:
-        normal = -normal
-    return np.stack([centre, normal])
+    return fit_plane(vertices[chosen])

@@ -706,9 +706,11 @@ def _rigid_face_plane(layout, vertices, part):
     rigid = (part == SKIN) & (y > i.nose_tip_y) & layout.inside_outline(x, y, margin=1.0)
     for cx, cy in layout.eye_centres:
         rigid &= ((x - cx) / 2.0) ** 2 + ((y - cy) / 1.2) ** 2 > 1.0
-    points = vertices[rigid]
+    return fit_plane(vertices[rigid])
+
+
+def fit_plane(points):
+    """Least-squares plane through points (k, 3): a point on it and its unit normal facing +z. (2, 3)"""
     centre = points.mean(axis=0)
     normal = np.linalg.svd(points - centre)[2][-1]
-    if normal[2] < 0:
-        normal = -normal
-    return np.stack([centre, normal])
+    return np.stack([centre, normal if normal[2] >= 0 else -normal])

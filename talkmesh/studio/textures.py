@@ -15,6 +15,34 @@ def value_noise(rng, shape, wavelength_px):
     return cv2.resize(field, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
 
 
+def noise_texture(seed, size, octaves=5, decay=0.7, blur_px=1.0, grey_range=(20, 235)):
+    """Grey multi-octave noise with detail at every scale, like skin under studio light: (h, w) uint8.
+
+    Parameters
+    ----------
+    seed : int
+    size : (width, height)
+    octaves : int
+        Scales of 1, 2, 4 ... pixels.
+    decay : float
+        Amplitude ratio from one octave to the next coarser one.
+    blur_px : float
+        Gaussian blur (sigma) of the sum.
+    grey_range : (int, int)
+        Darkest and brightest grey level.
+    """
+    rng = np.random.default_rng(seed)
+    width, height = size
+    image = np.zeros((height, width), np.float32)
+    for octave in range(octaves):
+        cell = 2 ** octave
+        noise = rng.normal(size=(height // cell + 2, width // cell + 2)).astype(np.float32)
+        image += cv2.resize(noise, (width + 2 * cell, height + 2 * cell), interpolation=cv2.INTER_CUBIC)[
+            cell:cell + height, cell:cell + width] * (decay ** octave)
+    image = cv2.GaussianBlur(image, (0, 0), blur_px)
+    return cv2.normalize(image, None, grey_range[0], grey_range[1], cv2.NORM_MINMAX).astype(np.uint8)
+
+
 def _bgr(rgb):
     return np.asarray(rgb, dtype=np.float32)[::-1]
 
