@@ -151,3 +151,22 @@ def carry_points_over(reference_video, reference_points_path, frame, video_path)
                          f"{reference.shape[0]}, so the corpus points cannot be carried over",
                          "give drive.<name>.points, a JSON file with the 48 points of its first frame")
     return track_points([reference, frame], load_points(reference_points_path), name=str(video_path)).points[1]
+
+
+def track_synthesized(face_path, out_path, points_path, info_path):
+    """Track the 48 points through a synthesized face video, which shows the stabilized corpus head.
+
+    Its first frame shares the corpus reference frame's head, so the user's clicks carry over, moved from the
+    corpus video's pixels to the analysis size the face video has. Writes ``out_path`` like
+    :func:`track_video` (``stabilized_points`` equal ``points``: the head is already still).
+    """
+    import json
+
+    info = json.loads(Path(info_path).read_text())
+    scale = np.array(info["analysis_size"], float) / np.array(info["source_size"], float)
+    initial = (load_points(points_path) + 0.5) * scale - 0.5  # pixel centres as cv2.resize maps them
+    reader = VideoReader(face_path)
+    result = track_points(reader, initial, name=str(face_path))
+    write_npz(out_path, {"points": result.points, "stabilized_points": result.points,
+                         "homographies": np.repeat(np.eye(3)[None], len(result.points), axis=0),
+                         "flags": result.flags, "fb_error_px": result.fb_error_px, "fps": np.float64(reader.fps)})

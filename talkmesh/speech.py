@@ -76,3 +76,55 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path):
         for image in mmm.synthesize_sequence(model, parameters):
             writer.write(mmm.to_uint8_image(image))
     return parameters
+
+
+def background_frames(labels, frame_count, min_run=15):
+    """Corpus frames to put a new mouth into: the longest silent stretch, played forward and back.
+
+    In silence the corpus speaker's jaw and chin are still, so nothing outside the pasted mouth speaks;
+    the eyes keep their natural blinks and motion.
+
+    Returns
+    -------
+    (frame_count,) int64
+        Corpus frame indices.
+    """
+    runs = [(stop - start, start, stop) for label, start, stop in trajectory.segments(np.asarray(labels))
+            if label == trajectory.SILENCE and stop - start >= min_run]
+    _, start, stop = max(runs) if runs else (0, 0, len(labels))
+    span = np.arange(start, stop)
+    cycle = np.concatenate([span, span[-2:0:-1]]) if len(span) > 2 else span
+    return cycle[np.arange(frame_count) % len(cycle)]
+
+
+def paste_face(mouth_path, stabilized_path, motion_path, corpus_labels_path, audio_path, fps, out_path,
+               feather_px=4.0):
+    """The synthesized mouth pasted onto the stabilized corpus head, colours matched, with the utterance's
+    audio: ``face.mp4`` (H.264 + AAC) at the analysis size."""
+    import tempfile
+    from pathlib import Path
+
+    from talkmesh.io.video import mux_audio, read_frames
+    from talkmesh.progress import Progress
+
+    with np.load(motion_path) as motion:
+        box = motion["mouth_box"]
+    mouths = VideoReader(mouth_path)
+    picks = background_frames(read_frame_labels(corpus_labels_path), mouths.frame_count)
+    backgrounds = dict(zip(np.unique(picks).tolist(), read_frames(stabilized_path, np.unique(picks))))
+    x0, y0, x1, y1 = (int(v) for v in box)
+    mask = mmm.mouth_mask((x1 - x0, y1 - y0))
+    progress = Progress(f"paste {Path(out_path).parent.name}", mouths.frame_count)
+    with tempfile.TemporaryDirectory(dir=Path(out_path).parent) as scratch:
+        picture = Path(scratch) / "picture.mp4"
+        with VideoWriter(picture, fps, VideoReader(stabilized_path).size) as writer:
+            for (index, _, crop), pick in zip(mouths, picks):
+                frame = backgrounds[int(pick)]
+                region = frame[y0:y1, x0:x1].astype(np.float32)
+                ring = ~mask  # the box outside the ellipse: skin the crop must blend into
+                shift = region[ring].mean(axis=0) - crop[ring].astype(np.float32).mean(axis=0)
+                matched = np.clip(crop.astype(np.float32) + shift, 0, 255).astype(np.uint8)
+                writer.write(mmm.paste_mouth(frame, matched, box, feather_px=feather_px, mask=mask))
+                progress.update()
+        progress.close()
+        mux_audio(picture, audio_path, out_path)

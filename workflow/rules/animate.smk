@@ -45,14 +45,35 @@ rule track_drive:
         "../scripts/track.py"
 
 
-rule meshik_drive:
-    """One mesh per frame of a drive video, by MeshIK over the example meshes."""
+rule track_speech:
+    """Track the 48 points through an utterance's synthesized face video, starting from the user's clicks."""
+    input:
+        video="results/speech/{name}/face.mp4",
+        points=CORPUS_POINTS,
+        info="results/corpus/info.json",
+    output:
+        "results/speech/{name}/track.npz",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/track_speech/{name}.log",
+    benchmark:
+        "results/benchmarks/track_speech/{name}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/track_speech.py"
+
+
+rule meshik:
+    """One mesh per frame of a drive video or a synthesized utterance, by MeshIK over the example meshes."""
     input:
         examples="results/meshik/examples.npz",
-        track="results/drive/{name}/track.npz",
+        track="results/{kind}/{name}/track.npz",
     output:
-        meshes=directory("results/drive/{name}/meshes"),
-        weights="results/drive/{name}/weights.npz",
+        meshes=directory("results/{kind}/{name}/meshes"),
+        weights="results/{kind}/{name}/weights.npz",
     params:
         space=config["meshik"]["space"],
         constraint_weight=config["meshik"]["constraint_weight"],
@@ -61,9 +82,9 @@ rule meshik_drive:
     conda:
         "../envs/talkmesh.yaml"
     log:
-        "results/logs/meshik_drive/{name}.log",
+        "results/logs/meshik/{kind}_{name}.log",
     benchmark:
-        "results/benchmarks/meshik_drive/{name}.tsv"
+        "results/benchmarks/meshik/{kind}_{name}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

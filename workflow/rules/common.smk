@@ -12,6 +12,7 @@ FILM_CHUNKS = {"corpus": config["demo"]["film_chunks"], **{name: 1 for name in H
 
 
 wildcard_constraints:
+    kind="drive|speech",
     recording="corpus|heldout[0-9]+",
     held_out="heldout[0-9]+",
     chunk="[0-9]+",
@@ -82,9 +83,10 @@ def final_targets(wildcards=None):
     targets = flow_chunk_files() + ["results/corpus/alignment.TextGrid"]
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
     targets += [f"results/drive/{name}/meshes" for name in DRIVE]
-    targets += [f"results/speech/{name}/mouth.mkv" for name in UTTERANCES]
+    targets += [f"results/speech/{name}/meshes" for name in UTTERANCES]
     if USING_DEMO:
-        targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json"]
+        targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json",
+                                       "results/metrics/mmm.json", "results/metrics/speech.json"]
     return targets
 
 

@@ -24,24 +24,25 @@ rule metrics_corpus:
         "../scripts/metrics_corpus.py"
 
 
-rule metrics_drive:
-    """Tracking and MeshIK on a demo held-out render, against the true points and meshes."""
+rule metrics_animation:
+    """Tracking and meshes of a demo held-out sentence (its true render driven, or its synthesized face)
+    against the true points and meshes."""
     input:
         truth=f"{DEMO}/truth/heldout/{{name}}.npz",
-        track="results/drive/{name}/track.npz",
-        meshes="results/drive/{name}/meshes",
+        track="results/{kind}/{name}/track.npz",
+        meshes="results/{kind}/{name}/meshes",
         rig=f"{DEMO}/rig",
     output:
-        "results/drive/{name}/metrics.json",
+        "results/{kind}/{name}/metrics.json",
     conda:
         "../envs/talkmesh.yaml"
     log:
-        "results/logs/metrics_drive/{name}.log",
+        "results/logs/metrics_animation/{kind}_{name}.log",
     threads: 1
     resources:
         mem_mb=2000,
     script:
-        "../scripts/metrics_drive.py"
+        "../scripts/metrics_animation.py"
 
 
 rule metrics_drive_summary:
@@ -55,6 +56,23 @@ rule metrics_drive_summary:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/metrics_drive_summary.log",
+    threads: 1
+    resources:
+        mem_mb=200,
+    script:
+        "../scripts/metrics_summary.py"
+
+
+rule metrics_speech_summary:
+    """End-to-end lip vertex error of the speech path over the demo's held-out sentences."""
+    input:
+        expand("results/speech/{name}/metrics.json", name=HELD_OUT),
+    output:
+        "results/metrics/speech.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_speech_summary.log",
     threads: 1
     resources:
         mem_mb=200,

@@ -91,3 +91,28 @@ rule synthesize_mouth:
         mem_mb=2000,
     script:
         "../scripts/synthesize_mouth.py"
+
+
+rule paste_face:
+    """The synthesized mouth pasted onto the still corpus head, colours matched, with the utterance's audio."""
+    input:
+        mouth="results/speech/{utt}/mouth.mkv",
+        stabilized="results/corpus/stabilized.mkv",
+        motion="results/corpus/head_motion.npz",
+        labels="results/corpus/frame_phones.tsv",
+        audio=utterance_audio,
+    output:
+        "results/speech/{utt}/face.mp4",
+    params:
+        fps=SPEECH_FPS,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/paste_face/{utt}.log",
+    benchmark:
+        "results/benchmarks/paste_face/{utt}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/paste_face.py"

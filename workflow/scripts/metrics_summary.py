@@ -1,4 +1,4 @@
-"""Snakemake adapter for the metrics_drive_summary rule: frame-weighted means over the held-out renders."""
+"""Snakemake adapter for the metrics summary rules: frame-weighted means over the demo's held-out sentences."""
 import json
 
 import numpy as np
@@ -10,10 +10,14 @@ with to_log(snakemake.log[0]):
     each = [json.loads(open(path).read()) for path in snakemake.input]
     frames = np.array([figures["frames"] for figures in each], dtype=float)
 
-    def mean(key):
-        return float(np.average([figures[key] for figures in each], weights=frames))
+    def summary(keys):
+        return {**{key: float(np.average([f[key] for f in each], weights=frames)) for key in keys},
+                "frames": int(frames.sum())}
 
-    track_keys = [key for key in each[0] if "point" in key or "lip_error" in key or "drift" in key]
     mesh_keys = [key for key in each[0] if "vertex_error" in key]
-    write_json(snakemake.output.track, {**{key: mean(key) for key in track_keys}, "frames": int(frames.sum())})
-    write_json(snakemake.output.meshik, {**{key: mean(key) for key in mesh_keys}, "frames": int(frames.sum())})
+    if "track" in snakemake.output.keys():
+        track_keys = [key for key in each[0] if "point" in key or "lip_error" in key or "drift" in key]
+        write_json(snakemake.output.track, summary(track_keys))
+        write_json(snakemake.output.meshik, summary(mesh_keys))
+    else:
+        write_json(snakemake.output[0], summary(mesh_keys))

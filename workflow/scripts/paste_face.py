@@ -1,0 +1,8 @@
+"""Snakemake adapter for the paste_face rule."""
+from talkmesh.progress import to_log
+from talkmesh.speech import paste_face
+
+with to_log(snakemake.log[0]):
+    inputs = snakemake.input
+    paste_face(inputs.mouth, inputs.stabilized, inputs.motion, inputs.labels, inputs.audio, snakemake.params.fps,
+               snakemake.output[0])
