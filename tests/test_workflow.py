@@ -159,3 +159,18 @@ def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
     assert track["point_error_mean_px"] < 5.0  # measured 2.1 px at this preset's 320x240
     meshik = json.loads((tiny_run / "metrics/meshik.json").read_text())
     assert np.isfinite(meshik["lip_vertex_error_percent"])
+
+
+def test_speech_path_gives_a_face_video_and_one_mesh_per_frame(tiny_run):
+    mmm = json.loads((tiny_run / "metrics/mmm.json").read_text())
+    assert mmm["analysis_psnr_test_mean_db"] > 25  # measured 30.1 dB at this preset
+    for name in ("heldout01", "heldout02", "heldout03"):
+        speech = tiny_run / f"speech/{name}"
+        info = probe(speech / "face.mp4")
+        assert info["video"]["codec"] == "h264" and info["audio"]["codec"] == "aac"
+        assert abs(info["video"]["duration_s"] - info["audio"]["duration_s"]) < 1 / 29.97
+        frame_count = VideoReader(speech / "face.mp4").frame_count
+        assert VideoReader(speech / "mouth.mkv").frame_count == frame_count
+        assert len(list((speech / "meshes").glob("*.ply"))) == frame_count
+    speech = json.loads((tiny_run / "metrics/speech.json").read_text())
+    assert speech["lip_vertex_error_percent"] < speech["neutral_baseline_lip_vertex_error_percent"]
