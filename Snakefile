@@ -15,6 +15,7 @@ include: "workflow/rules/demo.smk"
 include: "workflow/rules/corpus.smk"
 include: "workflow/rules/mmm.smk"
 include: "workflow/rules/animate.smk"
+include: "workflow/rules/export.smk"
 include: "workflow/rules/metrics.smk"
 
 

@@ -462,3 +462,11 @@ def write_timeline(tsv_path, json_path, alignment, viseme_of=ARPABET_TO_VISEME, 
     with atomic_path(json_path) as temporary:
         temporary.write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
     return timeline
+
+
+def animation_fps(fps, track_path=None):
+    """The frame rate of an animation: given, or the rate of the video its track came from."""
+    if fps is not None:
+        return float(fps)
+    with np.load(track_path) as track:
+        return float(track["fps"])

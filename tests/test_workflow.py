@@ -174,3 +174,24 @@ def test_speech_path_gives_a_face_video_and_one_mesh_per_frame(tiny_run):
         assert len(list((speech / "meshes").glob("*.ply"))) == frame_count
     speech = json.loads((tiny_run / "metrics/speech.json").read_text())
     assert speech["lip_vertex_error_percent"] < speech["neutral_baseline_lip_vertex_error_percent"]
+
+
+def test_every_animation_is_exported_for_animation_tools(tiny_run):
+    from talkmesh.io.gltf import find_validator, validate_glb
+    from talkmesh.io.usd import read_usd_points, validate_usd
+
+    for kind in ("speech", "drive"):
+        folder = tiny_run / f"{kind}/heldout01"
+        frames = sorted((folder / "meshes").glob("*.ply"))
+        assert validate_usd(folder / "animation.usdc") == []
+        points, fps = read_usd_points(folder / "animation.usdc", [2])
+        assert np.array_equal(points[0], read_ply(frames[2])[0].astype(np.float32))
+        assert abs(fps - VideoReader(tiny_run / f"demo/heldout/heldout01/video.mp4").fps) < 1e-3
+        fit = json.loads((folder / "blendshape_fit.json").read_text())
+        assert fit["frame_count"] == len(frames)
+        if find_validator() is not None:
+            assert validate_glb(folder / "animation.glb")["numErrors"] == 0
+        rows = (folder / "arkit.csv").read_text().splitlines()
+        assert rows[0].startswith("Timecode,BlendShapeCount,EyeBlinkLeft") and len(rows) == len(frames) + 1
+    timeline = (tiny_run / "speech/heldout01/timeline.tsv").read_text().splitlines()
+    assert timeline[0] == "tier\tstart_s\tend_s\tlabel" and any(line.startswith("viseme\t") for line in timeline)

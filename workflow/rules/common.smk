@@ -83,7 +83,7 @@ def final_targets(wildcards=None):
     targets = flow_chunk_files() + ["results/corpus/alignment.TextGrid"]
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
     targets += [f"results/drive/{name}/meshes" for name in DRIVE]
-    targets += [f"results/speech/{name}/meshes" for name in UTTERANCES]
+    targets += [f"results/speech/{name}/meshes" for name in UTTERANCES] + export_targets()
     if USING_DEMO:
         targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json",
                                        "results/metrics/mmm.json", "results/metrics/speech.json"]
@@ -128,3 +128,29 @@ def drive_points(wildcards):
 def drive_corrections(wildcards):
     """Keyframe corrections of one drive video: {frame: points}."""
     return config["tracking"]["corrections"].get(wildcards.name, {})
+
+
+# --- exports -----------------------------------------------------------------------------------------
+
+def export_inputs(wildcards):
+    """The meshes an export carries, with the speech audio or the drive track (which holds the video's rate)."""
+    inputs = {"meshes": f"results/{wildcards.kind}/{wildcards.name}/meshes"}
+    if wildcards.kind == "speech":
+        inputs["audio"] = UTTERANCES[wildcards.name]["audio"]
+    else:
+        inputs["track"] = f"results/drive/{wildcards.name}/track.npz"
+    return inputs
+
+
+def export_fps(wildcards):
+    """Speech meshes run at 29.97 fps; a drive video's at its own rate, read from its track (None here)."""
+    return SPEECH_FPS if wildcards.kind == "speech" else None
+
+
+def export_targets():
+    targets = []
+    for kind, names in (("speech", UTTERANCES), ("drive", DRIVE)):
+        for name in names:
+            targets += [f"results/{kind}/{name}/{file}" for file in ("animation.usdc", "animation.glb", "arkit.csv")]
+    targets += [f"results/speech/{name}/timeline.tsv" for name in UTTERANCES]
+    return targets

@@ -1,0 +1,81 @@
+"""Deliverables animation tools open: USD, glTF with morph targets, ARKit curves, the phoneme timeline."""
+
+
+rule export_usd:
+    """The meshes as one USD mesh with time-sampled points at the video frame rate (and the speech audio)."""
+    input:
+        unpack(export_inputs),
+    output:
+        "results/{kind}/{name}/animation.usdc",
+    params:
+        fps=export_fps,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/export_usd/{kind}_{name}.log",
+    benchmark:
+        "results/benchmarks/export_usd/{kind}_{name}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/export_usd.py"
+
+
+rule export_glb:
+    """The neutral mesh with the example meshes as morph targets, weights fitted to every frame (glTF 2.0)."""
+    input:
+        unpack(export_inputs),
+        examples="results/meshik/examples.npz",
+    output:
+        glb="results/{kind}/{name}/animation.glb",
+        weights="results/{kind}/{name}/blendshape_weights.npz",
+        fit="results/{kind}/{name}/blendshape_fit.json",
+    params:
+        fps=export_fps,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/export_glb/{kind}_{name}.log",
+    benchmark:
+        "results/benchmarks/export_glb/{kind}_{name}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/export_glb.py"
+
+
+rule export_arkit_csv:
+    """ARKit blendshape curves in the Live Link Face CSV layout, from the fitted weights."""
+    input:
+        "results/{kind}/{name}/blendshape_weights.npz",
+    output:
+        "results/{kind}/{name}/arkit.csv",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/export_arkit_csv/{kind}_{name}.log",
+    threads: 1
+    resources:
+        mem_mb=500,
+    script:
+        "../scripts/export_arkit_csv.py"
+
+
+rule export_timeline:
+    """The word, phone and viseme timeline (TSV and JSON) lip-sync tools read."""
+    input:
+        "results/speech/{name}/alignment.TextGrid",
+    output:
+        tsv="results/speech/{name}/timeline.tsv",
+        json="results/speech/{name}/timeline.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/export_timeline/{name}.log",
+    threads: 1
+    resources:
+        mem_mb=300,
+    script:
+        "../scripts/export_timeline.py"
