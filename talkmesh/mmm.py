@@ -667,6 +667,13 @@ def _corner(size, coordinate):
     return lower, coordinate - lower
 
 
+@numba.njit(cache=True, fastmath=True, inline="always")
+def _bilinear_sample(field, i, channel, x0, y0, wide, tall, w00, w01, w10, w11):
+    """Bilinear value of prototype ``i``'s ``channel`` of a pixel-major field (h, w, N, c) at a cell's weights."""
+    return (w00 * field[y0, x0, i, channel] + w01 * field[y0, x0 + wide, i, channel]
+            + w10 * field[y0 + tall, x0, i, channel] + w11 * field[y0 + tall, x0 + wide, i, channel])
+
+
 @numba.njit(cache=True, fastmath=True, parallel=True)
 def _warp_and_blend(inverse, flows, images, weights, out):
     """``out(s) = sum_i w_i I_i(p + C_i(p))`` with ``p = s + B(s)``: every prototype warped, blended.
@@ -688,10 +695,8 @@ def _warp_and_blend(inverse, flows, images, weights, out):
                 weight = weights[i]
                 if weight == 0.0:
                     continue
-                qx = px + (w00 * flows[y0, x0, i, 0] + w01 * flows[y0, x0 + wide, i, 0]
-                           + w10 * flows[y0 + tall, x0, i, 0] + w11 * flows[y0 + tall, x0 + wide, i, 0])
-                qy = py + (w00 * flows[y0, x0, i, 1] + w01 * flows[y0, x0 + wide, i, 1]
-                           + w10 * flows[y0 + tall, x0, i, 1] + w11 * flows[y0 + tall, x0 + wide, i, 1])
+                qx = px + _bilinear_sample(flows, i, 0, x0, y0, wide, tall, w00, w01, w10, w11)
+                qy = py + _bilinear_sample(flows, i, 1, x0, y0, wide, tall, w00, w01, w10, w11)
                 u0, gx = _corner(width, qx)
                 v0, gy = _corner(height, qy)
                 a00, a01 = weight * (1 - gx) * (1 - gy), weight * gx * (1 - gy)
@@ -726,10 +731,8 @@ def _warp_each(inverse, flows, images, out):
             y0, fy = _corner(height, py)
             w00, w01, w10, w11 = (1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy
             for i in range(count):
-                qx = px + (w00 * flows[y0, x0, i, 0] + w01 * flows[y0, x0 + wide, i, 0]
-                           + w10 * flows[y0 + tall, x0, i, 0] + w11 * flows[y0 + tall, x0 + wide, i, 0])
-                qy = py + (w00 * flows[y0, x0, i, 1] + w01 * flows[y0, x0 + wide, i, 1]
-                           + w10 * flows[y0 + tall, x0, i, 1] + w11 * flows[y0 + tall, x0 + wide, i, 1])
+                qx = px + _bilinear_sample(flows, i, 0, x0, y0, wide, tall, w00, w01, w10, w11)
+                qy = py + _bilinear_sample(flows, i, 1, x0, y0, wide, tall, w00, w01, w10, w11)
                 u0, gx = _corner(width, qx)
                 v0, gy = _corner(height, qy)
                 a00, a01 = scale * (1 - gx) * (1 - gy), scale * gx * (1 - gy)

@@ -49,27 +49,18 @@ class _Blob:
 
 
 def vertex_normals(vertices, faces):
-    """Area-weighted unit vertex normals; vertices on no triangle get +z.
-
-    Parameters
-    ----------
-    vertices : (n, 3) float
-    faces : (m, 3) int
+    """Area-weighted unit vertex normals (:func:`talkmesh.render.vertex_normals`); vertices on no triangle get +z,
+    since glTF wants a unit normal everywhere.
 
     Returns
     -------
     (n, 3) float32
     """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    corners = vertices[faces]
-    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    normals = np.zeros_like(vertices)
-    for corner in range(3):
-        np.add.at(normals, faces[:, corner], face_normals)
-    length = np.linalg.norm(normals, axis=1)
-    normals[length == 0] = (0.0, 0.0, 1.0)
-    length[length == 0] = 1.0
-    return (normals / length[:, None]).astype(np.float32)
+    from talkmesh.render import vertex_normals as area_weighted_normals
+
+    normals = area_weighted_normals(np.asarray(vertices, dtype=np.float64), faces)
+    normals[np.linalg.norm(normals, axis=1) == 0] = (0.0, 0.0, 1.0)
+    return normals.astype(np.float32)
 
 
 def write_glb(path, neutral, faces, targets, target_names, weights, fps, interpolation="LINEAR",
