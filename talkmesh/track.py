@@ -40,7 +40,7 @@ import cv2
 import numpy as np
 
 from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, MOUTH, OUTER_LIP
+from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES, INNER_LIP, MOUTH, MOUTH_CORNERS, OUTER_LIP
 from talkmesh.io.atomic import atomic_path
 from talkmesh.progress import Progress, log
 
@@ -66,6 +66,23 @@ BOUNDARY_SIDES = {
     FEATURE_INDEX["lip_inner_upper_3"]: (0, -1), FEATURE_INDEX["lip_inner_lower_3"]: (0, 1),
     FEATURE_INDEX["lip_inner_lower_middle"]: (0, 1), FEATURE_INDEX["lip_inner_lower_1"]: (0, 1),
 }
+# A point that lost its feature (an inner lip point that slid onto the other lip as the lips met) would never
+# find it again from its own prediction, so each inner lip point is also aligned from where the lip it sits on
+# puts it: an affine fit of that lip's outer contour motion since the keyframe (the inner corners follow the
+# whole outer contour). The better-correlating alignment wins.
+_UPPER_LIP = (*range(18, 25),)
+_LOWER_LIP = (*range(24, 30), 18, FEATURE_INDEX["below_lower_lip"])
+SUPPORTS = (
+    ((FEATURE_INDEX["lip_inner_upper_1"], FEATURE_INDEX["lip_inner_upper_middle"],
+      FEATURE_INDEX["lip_inner_upper_3"]), _UPPER_LIP),
+    ((FEATURE_INDEX["lip_inner_lower_3"], FEATURE_INDEX["lip_inner_lower_middle"],
+      FEATURE_INDEX["lip_inner_lower_1"]), _LOWER_LIP),
+    ((FEATURE_INDEX["lip_inner_right_corner"], FEATURE_INDEX["lip_inner_left_corner"]), OUTER_LIP),
+    *(((corner,), tuple(i for i in OUTER_LIP if i not in MOUTH_CORNERS)) for corner in MOUTH_CORNERS),
+    *(((point,), tuple(i for i in range(38, 47) if i != point)) for point in range(38, 47)),
+    ((FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["right_eye_bottom"]), (0, 2, 8, 9, 10)),
+    ((FEATURE_INDEX["left_eye_top"], FEATURE_INDEX["left_eye_bottom"]), (4, 6, 11, 12, 13)),
+)
 # The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
 # level coarser.
 MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)
@@ -136,6 +153,7 @@ class TrackerSettings:
     lost_fraction: float = 0.5
     lost_frames: int = 5
     border_px: float = 0.0
+    support_restarts: bool = True
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -386,24 +404,26 @@ class _Template:
             operator = (np.linalg.inv(hessian).astype(np.float32) @ weighted)
             self.levels.append((patches, weights, operator, smallest > settings.min_texture ** 2 / 64))
 
-    def track(self, frame, start, affine, settings):
-        """Align every window with ``frame`` from ``start`` (n, 2) and ``affine`` (n, 2, 2).
+    def track(self, frame, start, affine, settings, rows=None):
+        """Align the windows of points ``rows`` (default: all) with ``frame`` from ``start`` (r, 2) and
+        ``affine`` (r, 2, 2).
 
-        Returns (points (n, 2), affine (n, 2, 2), weighted normalized correlation (n,), ok (n,)).
+        Returns (points (r, 2), affine (r, 2, 2), weighted normalized correlation (r,), ok (r,)).
         """
+        rows = np.arange(len(self.points)) if rows is None else np.asarray(rows)
         centres = np.asarray(start, np.float64).copy()
         affine = np.asarray(affine, np.float64).copy()
         ok = np.ones(len(centres), bool)
         for level in range(len(self.levels) - 1, -1, -1):
             scale = 2.0 ** level
-            patches, weights, operator, textured = self.levels[level]
+            patches, weights, operator, textured = (array[rows] for array in self.levels[level])
             image = frame.levels[level][0]
-            active = np.flatnonzero(self.point_levels >= level)
+            active = np.flatnonzero(self.point_levels[rows] >= level)
             ok[active] &= textured[active]
             at_level = (centres + 0.5) / scale - 0.5
             gain = np.zeros((len(centres), 1), np.float32)
             bias = np.zeros((len(centres), 1), np.float32)
-            for _ in range(settings.iterations):
+            for _ in range(settings.iterations if len(active) else 0):
                 residual = (_sample_warped(image, at_level[active], affine[active], self.offsets)
                             - (1 + gain[active]) * patches[active] - bias[active])
                 step = (operator[active] @ residual[..., None])[..., 0].astype(np.float64)
@@ -420,7 +440,7 @@ class _Template:
                 if not len(active):
                     break
             centres = (at_level + 0.5) * scale - 0.5
-        patches, weights, _, _ = self.levels[0]
+        patches, weights = self.levels[0][0][rows], self.levels[0][1][rows]
         warped = _sample_warped(frame.levels[0][0], centres, affine, self.offsets)
         return centres, affine, _weighted_correlation(warped, patches, weights), ok & np.isfinite(centres).all(axis=1)
 
@@ -555,10 +575,33 @@ class _Stepper:
             along = np.abs((correction * self.tangents).sum(axis=1))
             accepted = ok & (score >= s.min_template_correlation) & (
                 np.linalg.norm(correction, axis=1) <= s.template_radius_px) & (along <= s.along_edge_radius_px)
+            if self.s.support_restarts and len(self.inner_lip):
+                rows, starts = _supported_starts(keyframe.points, estimate)
+                retried, retried_affine, retried_score, retried_ok = keyframe.track(current, starts, affine[rows], s,
+                                                                                    rows=rows)
+                retried_correction = retried - starts
+                retried_along = np.abs((retried_correction * self.tangents[rows]).sum(axis=1))
+                better = retried_ok & (retried_score >= s.min_template_correlation) & (
+                    np.linalg.norm(retried_correction, axis=1) <= s.template_radius_px) & (
+                    retried_along <= s.along_edge_radius_px) & (~accepted[rows] | (retried_score > score[rows]))
+                rows = rows[better]
+                aligned[rows], new_affine[rows], accepted[rows] = retried[better], retried_affine[better], True
             estimate[accepted] = aligned[accepted]
             affine[accepted] = new_affine[accepted]
             flags[accepted] = (flags[accepted] & ~np.uint8(LOST)) | REFINED
         return estimate, flags, fb_error.astype(np.float32)
+
+
+def _supported_starts(keyframe_points, estimate):
+    """Where each point of :data:`SUPPORTS` is if it moved with its support since the keyframe (an affine fit
+    of the support points' motion): (rows (r,), starts (r, 2))."""
+    rows, starts = [], []
+    for members, support in SUPPORTS:
+        source = np.column_stack([keyframe_points[list(support)], np.ones(len(support))])
+        motion = np.linalg.lstsq(source, estimate[list(support)], rcond=None)[0]
+        rows += members
+        starts.append(np.column_stack([keyframe_points[list(members)], np.ones(len(members))]) @ motion)
+    return np.array(rows), np.concatenate(starts)
 
 
 def _patches(image, points, window_px):

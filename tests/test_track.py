@@ -211,3 +211,19 @@ def test_tracks_a_studio_render_within_half_a_pixel_without_drift(studio_take):
     rigid = [FEATURE_INDEX[name] for name in ("right_brow_inner", "left_brow_inner", "nose_bridge", "nose_tip")]
     assert error[-10:, rigid].mean() < 0.35
     assert np.polyfit(np.arange(40), error.mean(axis=1), 1)[0] < 0.01
+
+
+def test_points_are_looked_for_again_where_their_support_moved_them():
+    # every support group moved by one affine map since the keyframe: each member is predicted exactly
+    rng = np.random.default_rng(7)
+    keyframe_points = rng.uniform(100, 300, (48, 2))
+    moved = keyframe_points @ np.array([[1.02, 0.03], [-0.04, 0.97]]).T + (5.0, -3.0)
+    estimate = moved + rng.normal(0, 0.01, moved.shape)
+    rows, starts = track._supported_starts(keyframe_points, estimate)
+    assert set(INNER_LIP) <= set(rows.tolist())
+    assert np.abs(starts - moved[rows]).max() < 0.1
+    # an inner lip point whose own estimate slid 8 px away is still predicted where its lip is
+    estimate[FEATURE_INDEX["lip_inner_lower_middle"]] += (0.0, -8.0)
+    rows, starts = track._supported_starts(keyframe_points, estimate)
+    row = list(rows).index(FEATURE_INDEX["lip_inner_lower_middle"])
+    assert np.linalg.norm(starts[row] - moved[FEATURE_INDEX["lip_inner_lower_middle"]]) < 0.1
