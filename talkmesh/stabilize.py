@@ -12,17 +12,18 @@ Conventions (``reference/algorithms.md`` sections 1-2):
 The estimate per frame: dense DIS flow from the reference to the frame pre-warped by the current estimate,
 inside a head mask (forehead, cheeks and nose; no eyes, mouth, jaw or background), sampled on a grid and
 weighted by local texture, a robust (Huber IRLS) least-squares homography fitted to it and composed onto the
-estimate, repeated until the update moves no corner of the mask's bounding box by more than 0.05 px (at
-most three rounds: on
-GRID the second round's update is already at the flow's noise level, and more rounds changed nothing
-measurable; the third serves fast head motion). Each frame
-starts from the previous frame's estimate, always measured against the first frame, so errors do not
-accumulate.
+estimate, repeated until the update moves no corner of the mask's bounding box by more than 0.2 px (at
+most three rounds: on GRID the second round's update is already at the flow's noise level, and more rounds
+changed nothing measurable; the third serves fast head motion). A 0.05 px tolerance spent 2.5 rounds a frame
+instead of 1.5 for the same corner error on the demo corpus (0.246 px at the mask box) and 0.001 px less
+jitter on GRID. Each frame starts from the previous frame's estimate, always measured against the first
+frame, so errors do not accumulate.
 """
 from collections import namedtuple
 from pathlib import Path
 
 import cv2
+import numba
 import numpy as np
 
 from talkmesh.errors import InputError
@@ -110,16 +111,28 @@ def _apply(homography, points):
     return mapped[:, :2] / mapped[:, 2:3]
 
 
+@numba.njit(cache=True)
 def _weighted_dlt(src, dst, weights):
-    """The 8 parameters (h33 = 1) of the algebraic least-squares fit, by SVD of the weighted 2n x 9 system."""
-    x, y = src[:, 0], src[:, 1]
-    u, v = dst[:, 0], dst[:, 1]
-    zeros, ones = np.zeros_like(x), np.ones_like(x)
-    rows_u = np.stack([x, y, ones, zeros, zeros, zeros, -u * x, -u * y, -u], axis=1)
-    rows_v = np.stack([zeros, zeros, zeros, x, y, ones, -v * x, -v * y, -v], axis=1)
-    root = np.sqrt(weights)[:, None]
-    system = np.concatenate([rows_u * root, rows_v * root])
-    solution = np.linalg.svd(system, full_matrices=False)[2][-1]
+    """The 8 parameters (h33 = 1) of the algebraic least-squares fit.
+
+    The smallest eigenvector of the 9 x 9 normal matrix of the weighted 2n x 9 DLT system, accumulated
+    point by point (in Hartley-normalized coordinates, where squaring the condition number is harmless).
+    """
+    normal = np.zeros((9, 9))
+    row = np.empty(9)
+    for i in range(len(src)):
+        x, y, u, v, w = src[i, 0], src[i, 1], dst[i, 0], dst[i, 1], weights[i]
+        for target, shift in ((u, 0), (v, 3)):
+            row[:] = 0.0
+            row[shift], row[shift + 1], row[shift + 2] = x, y, 1.0
+            row[6], row[7], row[8] = -target * x, -target * y, -target
+            for r in range(9):
+                for c in range(r, 9):
+                    normal[r, c] += w * row[r] * row[c]
+    for r in range(9):
+        for c in range(r):
+            normal[r, c] = normal[c, r]
+    solution = np.linalg.eigh(normal)[1][:, 0]
     return solution[:8] / solution[8]
 
 
@@ -130,29 +143,50 @@ def _project(parameters, points):
     return np.stack([(a[0] * x + a[1] * y + a[2]) / w, (a[3] * x + a[4] * y + a[5]) / w], axis=1)
 
 
+@numba.njit(cache=True)
+def _normal_equations(parameters, src, dst, weights, with_jacobian):
+    """Weighted cost ``sum_i w_i |dst_i - H(src_i)|^2`` and, when asked, ``J^T W J`` (8, 8) and ``J^T W r`` (8,)."""
+    a = parameters
+    normal, gradient = np.zeros((8, 8)), np.zeros(8)
+    row_u, row_v = np.zeros(8), np.zeros(8)
+    cost = 0.0
+    for i in range(len(src)):
+        x, y = src[i, 0], src[i, 1]
+        inverse_w = 1.0 / (a[6] * x + a[7] * y + 1.0)
+        u = (a[0] * x + a[1] * y + a[2]) * inverse_w
+        v = (a[3] * x + a[4] * y + a[5]) * inverse_w
+        residual_u, residual_v = dst[i, 0] - u, dst[i, 1] - v
+        cost += weights[i] * (residual_u * residual_u + residual_v * residual_v)
+        if not with_jacobian:
+            continue
+        row_u[0], row_u[1], row_u[2] = x * inverse_w, y * inverse_w, inverse_w
+        row_v[3], row_v[4], row_v[5] = x * inverse_w, y * inverse_w, inverse_w
+        row_u[6], row_u[7] = -x * u * inverse_w, -y * u * inverse_w
+        row_v[6], row_v[7] = -x * v * inverse_w, -y * v * inverse_w
+        for r in range(8):
+            gradient[r] += weights[i] * (row_u[r] * residual_u + row_v[r] * residual_v)
+            for c in range(r, 8):
+                normal[r, c] += weights[i] * (row_u[r] * row_u[c] + row_v[r] * row_v[c])
+    for r in range(8):
+        for c in range(r):
+            normal[r, c] = normal[c, r]
+    return cost, normal, gradient
+
+
+@numba.njit(cache=True)
 def _levenberg_marquardt(src, dst, weights, parameters, max_iterations):
     """Minimize sum_i weights_i |dst_i - H(src_i)|^2 over the 8 parameters."""
-    x, y = src[:, 0], src[:, 1]
     damping = 1e-3
-
-    def cost_of(candidate):
-        return float(weights @ ((dst - _project(candidate, src)) ** 2).sum(axis=1))
-
-    cost = cost_of(parameters)
+    parameters = parameters.copy()
+    cost = _normal_equations(parameters, src, dst, weights, False)[0]
     for _ in range(max_iterations):
-        projected = _project(parameters, src)
-        w = parameters[6] * x + parameters[7] * y + 1.0
-        zeros = np.zeros_like(x)
-        jacobian_u = np.stack([x / w, y / w, 1 / w, zeros, zeros, zeros,
-                               -x * projected[:, 0] / w, -y * projected[:, 0] / w], axis=1)
-        jacobian_v = np.stack([zeros, zeros, zeros, x / w, y / w, 1 / w,
-                               -x * projected[:, 1] / w, -y * projected[:, 1] / w], axis=1)
-        residual = dst - projected
-        normal = (jacobian_u.T * weights) @ jacobian_u + (jacobian_v.T * weights) @ jacobian_v
-        gradient = (jacobian_u.T * weights) @ residual[:, 0] + (jacobian_v.T * weights) @ residual[:, 1]
+        _, normal, gradient = _normal_equations(parameters, src, dst, weights, True)
         while True:
-            step = np.linalg.solve(normal + damping * np.diag(np.diag(normal) + 1e-12), gradient)
-            candidate_cost = cost_of(parameters + step)
+            damped = normal.copy()
+            for r in range(8):
+                damped[r, r] += damping * (normal[r, r] + 1e-12)
+            step = np.linalg.solve(damped, gradient)
+            candidate_cost = _normal_equations(parameters + step, src, dst, weights, False)[0]
             if candidate_cost <= cost:
                 break
             damping *= 10.0
@@ -497,7 +531,7 @@ def _cascade(name):
 
 
 def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method="dis_medium", step_px=2,
-                         robust="huber", max_iterations=3, tolerance_px=0.05, frame_count=None, source=None):
+                         robust="huber", max_iterations=3, tolerance_px=0.2, frame_count=None, source=None):
     """Homography of every frame against the first, from dense flow in the head mask.
 
     Streams: only the reference and the current frame are held, so ``frames`` may be a generator over a
@@ -578,6 +612,7 @@ class _MotionEstimator:
         self.weights = self._texture_weights(reference)[sample_rows, sample_cols]
         self.flow = cv2.DISOpticalFlow_create(_DIS_PRESETS[method])
         self.reference_window = self._crop(reference)
+        self.mask_window = self._crop(mask)
         # Convergence is judged where the fit has data: at the mask's bounding-box corners, not extrapolated.
         self.box_corners = np.array([[cols.min(), rows.min()], [cols.max(), rows.min()],
                                      [cols.max(), rows.max()], [cols.min(), rows.max()]], dtype=np.float64)
@@ -603,17 +638,24 @@ class _MotionEstimator:
         for rounds in range(1, max_iterations + 1):
             # Cubic: linear interpolation blurs by an amount that depends on the sub-pixel phase, which biases
             # the residual flow.
-            warped = stabilize_frame(frame, homography, interpolation=cv2.INTER_CUBIC)
-            flow = self.flow.calc(self.reference_window, self._crop(warped), None)
+            warped = self._warp_window(frame, homography, cv2.INTER_CUBIC)
+            flow = self.flow.calc(self.reference_window, warped, None)
             moved = self.points + flow[self.window_index]
             update = fit_homography(self.points, moved, self.weights, self.robust)
             homography = homography @ update
             homography /= homography[2, 2]
             if np.linalg.norm(_apply(update, self.box_corners) - self.box_corners, axis=1).max() < tolerance_px:
                 break
-        residual = np.abs(stabilize_frame(frame, homography).astype(np.float32)
-                          - self.reference.astype(np.float32))[self.mask].mean()
+        residual = np.abs(self._warp_window(frame, homography, cv2.INTER_LINEAR).astype(np.float32)
+                          - self.reference_window.astype(np.float32))[self.mask_window].mean()
         return homography, float(residual), rounds
+
+    def _warp_window(self, frame, homography, interpolation):
+        """The flow window of the stabilized frame, (bottom - top, right - left): `stabilize_frame` cropped."""
+        top, bottom, left, right = self.window
+        offset = np.array([[1.0, 0.0, left], [0.0, 1.0, top], [0.0, 0.0, 1.0]])
+        return cv2.warpPerspective(frame, homography @ offset, (right - left, bottom - top),
+                                   flags=interpolation | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
 
 
 def stabilize_frame(frame, homography, homography_size=None, interpolation=cv2.INTER_LINEAR):

@@ -112,6 +112,17 @@ def test_word_missing_from_dictionary_is_pronounced_by_espeak(tmp_path, caplog):
     assert np.all(zorblat_ms <= 40)
 
 
+def test_transcript_of_only_unknown_words_is_aligned(tmp_path, caplog):
+    sentence = "Zorblat flimwick trazzle"
+    audio, truth = speak([sentence])
+    caplog.set_level(logging.INFO, logger="talkmesh")
+    estimated = align(write_audio(tmp_path / "oov_only.wav", audio), sentence)
+    assert "3 words not in the pronunciation dictionary" in caplog.text
+    assert [word.label for word in estimated.words] == normalize_transcript(sentence)
+    errors_ms = boundary_errors_ms(estimated, truth).words_ms
+    assert np.median(errors_ms) <= 20 and errors_ms.max() <= 50  # the last, into silence, is the loosest
+
+
 def test_no_transcript_recognizes_words_and_warns(tmp_path, caplog):
     audio, _ = speak(SENTENCES[:1])
     estimated = align(write_audio(tmp_path / "unknown_words.wav", audio))
