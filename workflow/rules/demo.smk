@@ -150,6 +150,8 @@ rule demo_contact_sheet:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/demo_contact_sheet.log",
+    benchmark:
+        "results/benchmarks/demo_contact_sheet.tsv"
     threads: 1
     resources:
         mem_mb=500,

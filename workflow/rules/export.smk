@@ -56,6 +56,8 @@ rule export_arkit_csv:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/export_arkit_csv/{kind}_{name}.log",
+    benchmark:
+        "results/benchmarks/export_arkit_csv/{kind}_{name}.tsv"
     threads: 1
     resources:
         mem_mb=500,
@@ -74,6 +76,8 @@ rule export_timeline:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/export_timeline/{name}.log",
+    benchmark:
+        "results/benchmarks/export_timeline/{name}.tsv"
     threads: 1
     resources:
         mem_mb=300,

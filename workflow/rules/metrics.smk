@@ -17,6 +17,8 @@ rule metrics_corpus:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/metrics_corpus.log",
+    benchmark:
+        "results/benchmarks/metrics_corpus.tsv"
     threads: 1
     resources:
         mem_mb=3000,
@@ -38,6 +40,8 @@ rule metrics_animation:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/metrics_animation/{kind}_{name}.log",
+    benchmark:
+        "results/benchmarks/metrics_animation/{kind}_{name}.tsv"
     threads: 1
     resources:
         mem_mb=2000,
@@ -56,6 +60,8 @@ rule metrics_drive_summary:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/metrics_drive_summary.log",
+    benchmark:
+        "results/benchmarks/metrics_drive_summary.tsv"
     threads: 1
     resources:
         mem_mb=200,
@@ -73,6 +79,8 @@ rule metrics_speech_summary:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/metrics_speech_summary.log",
+    benchmark:
+        "results/benchmarks/metrics_speech_summary.tsv"
     threads: 1
     resources:
         mem_mb=200,
