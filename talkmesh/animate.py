@@ -8,7 +8,7 @@ from scipy.sparse.csgraph import connected_components
 from talkmesh.constraints import FeatureMapping, stabilize_points
 from talkmesh.errors import InputError
 from talkmesh.io.ply import write_ply
-from talkmesh.io.records import write_npz
+from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
 from talkmesh.meshes import check_vertex_ids, load_examples, read_vertex_ids, simplify_examples
 from talkmesh.meshik import MeshIK
@@ -41,8 +41,8 @@ def prepare_examples(source, feature_vertices_path, out_path, reference=None, si
 
 
 def load_prepared(path):
-    with np.load(path) as data:
-        return {key: data[key] for key in data.files}
+    """The arrays :func:`prepare_examples` wrote, checked (a damaged file names the rule to rerun)."""
+    return read_npz(path, "rerun the meshik_prepare rule: snakemake --forcerun meshik_prepare")
 
 
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,

@@ -41,7 +41,7 @@ from scipy.spatial import cKDTree
 from talkmesh import flow as flowlib
 from talkmesh.errors import InputError
 from talkmesh.io import exr
-from talkmesh.io.records import write_npz
+from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
 from talkmesh.progress import Progress
 
@@ -171,18 +171,15 @@ def load_model(path):
         If the file is not an MMM npz or lacks a field.
     """
     path = Path(path)
-    try:
-        archive = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as error:
-        raise InputError(path, f"is not a readable npz ({error})", "rerun the mmm_build rule") from None
-    with archive:
-        names = [field.name for field in dataclasses.fields(MorphableModel) if field.name != "info"]
-        missing = [name for name in names + ["info_json"] if name not in archive.files]
-        if missing:
-            raise InputError(path, f"is not an MMM model (missing {', '.join(missing)})",
-                             "rerun the mmm_build rule to write it")
-        values = {name: archive[name] for name in names}
-        info = json.loads(str(archive["info_json"]))
+    names = [field.name for field in dataclasses.fields(MorphableModel) if field.name != "info"]
+    # every member read whole, so its CRC is checked: a damaged model names the rule that rebuilds it
+    archive = read_npz(path, "rerun the mmm_build rule: snakemake --forcerun mmm_build")
+    missing = [name for name in names + ["info_json"] if name not in archive]
+    if missing:
+        raise InputError(path, f"is not an MMM model (missing {', '.join(missing)})",
+                         "rerun the mmm_build rule to write it")
+    values = {name: archive[name] for name in names}
+    info = json.loads(str(archive["info_json"]))
     if info.get("format") != MODEL_FORMAT:
         raise InputError(path, f"has model format {info.get('format')!r}, this code reads {MODEL_FORMAT!r}",
                          "rerun the mmm_build rule")
@@ -281,7 +278,7 @@ class FlowSource:
             self.array, self.paths = None, [Path(p) for p in flows]
             starts, count = [], 0
             for path in self.paths:
-                attributes = exr.read_attributes(path, producer="rerun the flow rule")
+                attributes = exr.read_attributes(path, producer="rerun the flow rule: snakemake --forcerun flow")
                 starts.append(int(attributes["chunk_start"]))
                 count = max(count, int(attributes["chunk_start"]) + int(attributes["chunk_frames"]))
             order = np.argsort(starts)
@@ -313,7 +310,7 @@ class FlowSource:
 
     def _chunk(self, number):
         if self._cached[0] != number:
-            frames, flows = exr.read_flow_chunk(self.paths[number], producer="rerun the flow rule")
+            frames, flows = exr.read_flow_chunk(self.paths[number], producer="rerun the flow rule: snakemake --forcerun flow")
             self._cached = (number, flows)
         return self._cached[1]
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from talkmesh import mmm, trajectory
 from talkmesh.corpus import read_frame_labels
-from talkmesh.io.records import write_npz
+from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 
 
@@ -29,7 +29,7 @@ def analyze_chunk(model_path, mouth_path, flow_paths, chunk, chunks, out_path, p
 
 def read_analysis(chunk_paths):
     """All corpus frames' parameters (T, d) and PSNR (T,), in frame order."""
-    parts = [np.load(path) for path in chunk_paths]
+    parts = [read_npz(path, "rerun the mmm_analyze rule: snakemake --forcerun mmm_analyze") for path in chunk_paths]
     order = np.argsort(np.concatenate([part["frames"] for part in parts]))
     parameters = np.concatenate([part["parameters"] for part in parts])[order]
     psnr = np.concatenate([part["psnr_db"] for part in parts])[order]

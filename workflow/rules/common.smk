@@ -6,6 +6,13 @@ from talkmesh.config import validate_config
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
 
+
+onstart:
+    # before any job: a read-only or unwritable working folder is one clear message, not a failed job
+    from talkmesh.io.atomic import check_writable
+
+    check_writable("results")
+
 DEMO = "results/demo"
 HELD_OUT = [f"heldout{number:02d}" for number in range(1, config["demo"]["held_out"] + 1)]
 FILM_CHUNKS = {"corpus": config["demo"]["film_chunks"], **{name: 1 for name in HELD_OUT}}
