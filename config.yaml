@@ -40,6 +40,21 @@ mmm:
   analysis_chunks: 4   # parallel jobs analyzing the corpus frames
   analysis_prior: 1.0  # weight of the Gaussian prior of the analysis fit (larger: fewer wild blends)
 
+export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)
+  usd: true          # animation.usdc: the meshes as time-sampled points, with the audio
+  glb: true          # animation.glb: morph targets and fitted weights (blendshape_fit.json holds the fit error)
+  arkit_csv: true    # arkit.csv (one column per ARKit-named example) and livelinkface.csv (Live Link Face's 52)
+  timeline: true     # timeline.tsv/json of speech: words, phones, visemes
+  preview: true      # preview.mp4: the face video with its tracked points beside the shaded mesh, with the audio
+  blend: false       # animation.blend made by Blender (needs `bash tools/blender/install.sh`)
+  fbx: false         # animation.fbx made by Blender
+  blender_python: null  # a Python with bpy 4.5; null: $TALKMESH_BLENDER_PYTHON or tools/blender/venv/bin/python
+
+preview:
+  height: 240        # panel height in pixels (the mesh panels are square)
+  supersample: 2     # anti-aliasing of the mesh renders
+  three_quarter_deg: 35  # yaw of the second mesh view
+
 demo:
   seed: 0            # identity of the synthetic speaker (face proportions, skin, layout) and of the performance
   seconds: 90        # corpus length

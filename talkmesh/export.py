@@ -3,8 +3,9 @@
 - :func:`fit_blend_weights` explains each frame's mesh as the neutral plus a bounded blend of the example
   offsets (bounded least squares), which is what a ``.glb`` morph animation and an ARKit curve file carry;
   the fit error says how much of the MeshIK mesh such a rig can reproduce.
-- :func:`write_arkit_csv` writes those curves in the layout of Epic's Live Link Face app, which Unreal's
-  LiveLinkFaceImporter, Blender add-ons and Unity importers read.
+- :func:`write_arkit_csv` writes those curves with one column per ARKit-named example (53 for the ICT Face
+  Model) and :func:`write_live_link_csv` as the fixed 52-shape take of Epic's Live Link Face app, which Unreal's
+  LiveLinkFaceImporter, Blender add-ons and Unity importers read; both in the app's CSV layout.
 - :func:`write_timeline` writes the words, ARPAbet phones and the 15 Oculus/Meta visemes of an alignment.
 
 Mesh files are written by :mod:`talkmesh.io.usd` and :mod:`talkmesh.io.gltf`; :func:`export_glb` ties the
@@ -308,23 +309,123 @@ def live_link_timecode(frame, fps):
     return f"{hours:02d}:{minutes:02d}:{seconds:02d}:{frames:02d}.000"
 
 
-def write_arkit_csv(path, weights, names, fps, where="meshes.examples"):
-    """Write blendshape curves as a Live Link Face CSV take: one row per frame, one column per ARKit shape.
+def arkit_columns(names, where="meshes.examples"):
+    """The examples that carry ARKit names, one CSV column each, in Live Link Face's column order.
 
-    The header is ``Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,...,TongueOut,HeadYaw,...,RightEyeRoll``
-    (52 ARKit shapes and 9 rotations, ``BlendShapeCount`` 61, as the app writes); shapes no example drives and
-    the rotations are 0; values are clipped to ARKit's range [0, 1].
+    An example matches an ARKit shape by its raw value (``eyeBlink_L``), the spelled-out form (``eyeBlinkLeft``)
+    or its Live Link Face column (``EyeBlinkLeft``), in any case, and is written under the Live Link Face
+    spelling. The halves of a shape ARKit keeps whole (the ICT Face Model's ``browInnerUp_L``/``_R`` and
+    ``cheekPuff_L``/``_R``) keep a column each (``BrowInnerUpLeft``, ``BrowInnerUpRight``) where the whole shape's
+    column would be, left before right. So the ICT Face Model's 53 ARKit-named expressions (ARKit's 52 without
+    ``tongueOut``, two of them split) give 53 columns, and its four others (``cheekRaiser_L``, ``PupilDilate_R``,
+    ...) none.
+
+    Parameters
+    ----------
+    names : sequence of k str
+        The examples' names.
+    where : str
+        Where the names came from, for the error message.
+
+    Returns
+    -------
+    list of (str, int)
+        ``(column, example index)`` pairs.
+
+    Raises
+    ------
+    InputError
+        When two examples name the same ARKit shape (``eyeBlink_L`` and ``EyeBlinkLeft``).
+    """
+    keyed, seen = [], {}
+    for index, name in enumerate(names):
+        key = str(name).lower()
+        whole, side, suffix = _ARKIT_LOOKUP.get(key), 0, ""
+        if whole is None:
+            half = re.fullmatch(r"(.+?)(_l|_r|left|right)", key)
+            whole = _ARKIT_LOOKUP.get(half.group(1)) if half else None
+            if whole is None:
+                continue
+            side, suffix = (1, "Left") if half.group(2) in ("_l", "left") else (2, "Right")
+        column = live_link_column(ARKIT_NAMES[whole]) + suffix
+        if column in seen:
+            raise InputError(where, f"examples {seen[column]!r} and {name!r} both name the ARKit shape {column}",
+                             "keep one mesh per ARKit shape")
+        seen[column] = str(name)
+        keyed.append((whole, side, column, index))
+    return [(column, index) for _, _, column, index in sorted(keyed)]
+
+
+def _write_take(path, columns, curves, fps, trailing=()):
+    """A CSV in Live Link Face's layout: ``Timecode,BlendShapeCount,<columns>,<trailing>``, one row per frame."""
+    count = len(columns) + len(trailing)
+    zeros = "".join(",0" for _ in trailing)
+    lines = [",".join(("Timecode", "BlendShapeCount", *columns, *trailing))]
+    for frame, row in enumerate(curves):
+        values = ",".join(f"{value:.8f}" for value in row)
+        lines.append(f"{live_link_timecode(frame, fps)},{count},{values}{zeros}")
+    with atomic_path(path) as temporary:
+        temporary.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _check_weights(weights, names):
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.ndim != 2 or weights.shape[1] != len(names):
+        raise ValueError(f"weights {weights.shape} do not match {len(names)} names")
+    return weights
+
+
+def _no_arkit_names(names, where):
+    return InputError(where, f"no example is named as an ARKit blendshape (names such as {list(names)[:3]})",
+                      "name the examples as ARKit blendshapes (jawOpen, eyeBlink_L, ...) or turn the CSV export off")
+
+
+def write_arkit_csv(path, weights, names, fps, where="meshes.examples"):
+    """Write the rig's ARKit curves: one row per frame, one column per ARKit-named example.
+
+    The layout is the Live Link Face app's (``Timecode,BlendShapeCount,EyeBlinkLeft,...``, timecode
+    ``HH:MM:SS:FF.mmm``), with the rig's own ARKit shapes as columns (:func:`arkit_columns`): 53 for the ICT Face
+    Model, whose brow-inner-up and cheek-puff come in halves; ``BlendShapeCount`` is the number of columns. Each
+    value is that example's fitted weight, clipped to ARKit's range [0, 1]. :func:`write_live_link_csv` writes the
+    app's fixed 52-shape take instead.
 
     Parameters
     ----------
     path : str or Path
     weights : (T, k) float
     names : sequence of k str
-        The examples' names; see :func:`match_arkit_names`.
+        The examples' names.
     fps : float
         Frame rate of the timecode.
     where : str
         Where the names came from, for the error message.
+
+    Returns
+    -------
+    int
+        The number of ARKit columns written.
+
+    Raises
+    ------
+    InputError
+        When no name is an ARKit blendshape name, or two name the same one.
+    """
+    weights = _check_weights(weights, names)
+    columns = arkit_columns(names, where)
+    if not columns:
+        raise _no_arkit_names(names, where)
+    curves = np.clip(weights[:, [index for _, index in columns]], 0.0, 1.0)
+    _write_take(path, [column for column, _ in columns], curves, fps)
+    return len(columns)
+
+
+def write_live_link_csv(path, weights, names, fps, where="meshes.examples"):
+    """Write blendshape curves as a Live Link Face CSV take, the layout Unreal's LiveLinkFaceImporter reads.
+
+    The header is ``Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,...,TongueOut,HeadYaw,...,RightEyeRoll``
+    (ARKit's 52 shapes and 9 rotations, ``BlendShapeCount`` 61, as the app writes); a shape split in halves gets
+    their mean (:func:`match_arkit_names`), shapes no example drives and the rotations are 0 (the meshes carry no
+    head pose); values are clipped to [0, 1].
 
     Returns
     -------
@@ -336,23 +437,12 @@ def write_arkit_csv(path, weights, names, fps, where="meshes.examples"):
     InputError
         When no name is an ARKit blendshape name.
     """
-    weights = np.asarray(weights, dtype=np.float64)
-    if weights.ndim != 2 or weights.shape[1] != len(names):
-        raise ValueError(f"weights {weights.shape} do not match {len(names)} names")
+    weights = _check_weights(weights, names)
     matrix = match_arkit_names(names)
     driven = int((matrix.sum(axis=1) > 0).sum())
     if driven == 0:
-        raise InputError(where, f"no example is named as an ARKit blendshape (names such as {list(names)[:3]})",
-                         "name the examples as ARKit blendshapes (jawOpen, eyeBlink_L, ...) or turn the CSV export off")
-    curves = np.clip(weights @ matrix.T, 0.0, 1.0)
-    count = len(LIVE_LINK_COLUMNS) + len(LIVE_LINK_ROTATIONS)
-    rotations = ",".join(["0"] * len(LIVE_LINK_ROTATIONS))
-    lines = [",".join(("Timecode", "BlendShapeCount", *LIVE_LINK_COLUMNS, *LIVE_LINK_ROTATIONS))]
-    for frame, row in enumerate(curves):
-        values = ",".join(f"{value:.8f}" for value in row)
-        lines.append(f"{live_link_timecode(frame, fps)},{count},{values},{rotations}")
-    with atomic_path(path) as temporary:
-        temporary.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        raise _no_arkit_names(names, where)
+    _write_take(path, LIVE_LINK_COLUMNS, np.clip(weights @ matrix.T, 0.0, 1.0), fps, LIVE_LINK_ROTATIONS)
     return driven
 
 

@@ -8,9 +8,10 @@ import pytest
 import scipy.optimize
 
 from talkmesh.errors import InputError
-from talkmesh.export import (ARKIT_NAMES, ARPABET_TO_VISEME, LIVE_LINK_COLUMNS, VISEMES, blendshape_basis,
-                             build_timeline, fit_blend_weights, live_link_timecode, match_arkit_names,
-                             summarize_fit_error, write_arkit_csv, write_timeline)
+from talkmesh.export import (ARKIT_NAMES, ARPABET_TO_VISEME, LIVE_LINK_COLUMNS, VISEMES, arkit_columns,
+                             blendshape_basis, build_timeline, fit_blend_weights, live_link_timecode,
+                             match_arkit_names, summarize_fit_error, write_arkit_csv, write_live_link_csv,
+                             write_timeline)
 from talkmesh.io.ply import write_ply
 from talkmesh.io.textgrid import Alignment, Segment, read_textgrid
 
@@ -95,11 +96,11 @@ def test_arkit_matching_merges_ict_halves_and_skips_others():
     assert matrix[:, 4].sum() == 0
 
 
-def test_arkit_csv_header_rows_and_values(tmp_path):
+def test_live_link_csv_header_rows_and_values(tmp_path):
     names = ["jawOpen", "mouthSmile_L", "cheekPuff_L", "cheekPuff_R"]
     weights = np.array([[0.0, 0.25, 0.2, 0.4], [1.0, 1.2, 0.0, 0.0], [0.5, -0.1, 1.0, 1.0]])
     path = tmp_path / "take.csv"
-    assert write_arkit_csv(path, weights, names, fps=30000 / 1001) == 3
+    assert write_live_link_csv(path, weights, names, fps=30000 / 1001) == 3
     rows = list(csv.reader(path.open()))
     header = rows[0]
     assert header[:4] == ["Timecode", "BlendShapeCount", "EyeBlinkLeft", "EyeLookDownLeft"]
@@ -114,15 +115,55 @@ def test_arkit_csv_header_rows_and_values(tmp_path):
     assert float(table[2]["EyeBlinkLeft"]) == 0.0 and float(table[2]["HeadYaw"]) == 0.0
 
 
+def test_arkit_csv_has_one_column_per_arkit_named_example_in_live_link_order(tmp_path):
+    names = ["neutralish", "mouthSmile_L", "cheekPuff_R", "jawOpen", "cheekPuff_L", "EyeBlinkLeft", "cheekRaiser_L"]
+    weights = np.array([[0.9, 0.25, 0.4, 0.0, 0.2, 0.5, 0.7], [0.9, 1.2, 0.0, 1.0, 0.0, -0.2, 0.7]])
+    path = tmp_path / "take.csv"
+    assert write_arkit_csv(path, weights, names, fps=25) == 5
+    rows = list(csv.reader(path.open()))
+    assert rows[0] == ["Timecode", "BlendShapeCount", "EyeBlinkLeft", "JawOpen", "MouthSmileLeft", "CheekPuffLeft",
+                       "CheekPuffRight"]
+    table = [dict(zip(rows[0], row)) for row in rows[1:]]
+    assert [row["BlendShapeCount"] for row in table] == ["5", "5"]
+    assert [float(row["CheekPuffLeft"]) for row in table] == [0.2, 0.0]
+    assert [float(row["CheekPuffRight"]) for row in table] == [0.4, 0.0]
+    assert [float(row["MouthSmileLeft"]) for row in table] == [0.25, 1.0]   # clipped to [0, 1]
+    assert [float(row["EyeBlinkLeft"]) for row in table] == [0.5, 0.0]
+
+
+def test_arkit_columns_refuse_two_meshes_of_one_shape():
+    with pytest.raises(InputError, match="both name the ARKit shape EyeBlinkLeft"):
+        arkit_columns(["eyeBlink_L", "EyeBlinkLeft"])
+
+
+@pytest.mark.data
+def test_the_ict_face_model_gives_the_53_arkit_columns():
+    from conftest import data_root
+
+    if data_root() is None:
+        pytest.skip("no real data (TALKMESH_DATA)")
+    folder = data_root() / "meshes/ict-facekit"
+    names = sorted(path.stem for path in (folder / "expressions").glob("*.obj"))
+    listed = json.loads((folder / "vertex_indices.json").read_text())["expressions"]
+    columns = arkit_columns(names)
+    assert len(columns) == len(listed) == 53
+    assert {names[index] for _, index in columns} == set(listed)  # the 4 others: cheekRaiser, PupilDilate
+    assert [column for column, _ in columns][:3] == ["EyeBlinkLeft", "EyeLookDownLeft", "EyeLookInLeft"]
+    assert "BrowInnerUpLeft" in dict(columns) and "TongueOut" not in dict(columns)
+
+
 def test_live_link_timecode_counts_frames_at_the_nominal_rate():
     assert live_link_timecode(29, 30000 / 1001) == "00:00:00:29.000"
     assert live_link_timecode(30, 30000 / 1001) == "00:00:01:00.000"
     assert live_link_timecode(25 * 3661 + 7, 25) == "01:01:01:07.000"
 
 
-def test_arkit_csv_refuses_rigs_without_arkit_names(tmp_path):
+@pytest.mark.parametrize("writer", ["write_arkit_csv", "write_live_link_csv"])
+def test_arkit_csv_refuses_rigs_without_arkit_names(tmp_path, writer):
+    import talkmesh.export
+
     with pytest.raises(InputError, match="meshes.examples: no example is named as an ARKit"):
-        write_arkit_csv(tmp_path / "take.csv", np.zeros((2, 2)), ["smile", "frown"], fps=30)
+        getattr(talkmesh.export, writer)(tmp_path / "take.csv", np.zeros((2, 2)), ["smile", "frown"], fps=30)
     assert not (tmp_path / "take.csv").exists()
 
 

@@ -91,6 +91,7 @@ def final_targets(wildcards=None):
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
     targets += [f"results/drive/{name}/meshes" for name in DRIVE]
     targets += [f"results/speech/{name}/meshes" for name in UTTERANCES] + export_targets()
+    targets += report_targets()
     if USING_DEMO:
         targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json",
                                        "results/metrics/mmm.json", "results/metrics/speech.json"]
@@ -155,9 +156,75 @@ def export_fps(wildcards):
 
 
 def export_targets():
+    """The deliverables config["export"] turns on, for every utterance and drive video."""
+    on = config["export"]
+    files = [file for key, file in (("usd", "animation.usdc"), ("glb", "animation.glb"), ("arkit_csv", "arkit.csv"),
+                                    ("arkit_csv", "livelinkface.csv"), ("preview", "preview.mp4"),
+                                    ("blend", "animation.blend"), ("fbx", "animation.fbx")) if on[key]]
     targets = []
     for kind, names in (("speech", UTTERANCES), ("drive", DRIVE)):
         for name in names:
-            targets += [f"results/{kind}/{name}/{file}" for file in ("animation.usdc", "animation.glb", "arkit.csv")]
-    targets += [f"results/speech/{name}/timeline.tsv" for name in UTTERANCES]
+            targets += [f"results/{kind}/{name}/{file}" for file in files]
+    if on["timeline"]:
+        targets += [f"results/speech/{name}/timeline.tsv" for name in UTTERANCES]
     return targets
+
+
+def blender_inputs(wildcards):
+    """What Blender builds a .blend or FBX from: the .glb, and the speech audio or the drive track (its rate)."""
+    inputs = export_inputs(wildcards)
+    inputs.pop("meshes")
+    return {**inputs, "glb": f"results/{wildcards.kind}/{wildcards.name}/animation.glb"}
+
+
+def preview_inputs(wildcards):
+    """The face video the points were tracked in, the track, the meshes, and the speech audio."""
+    inputs = {"track": f"results/{wildcards.kind}/{wildcards.name}/track.npz",
+              "meshes": f"results/{wildcards.kind}/{wildcards.name}/meshes"}
+    if wildcards.kind == "speech":
+        return {**inputs, "video": f"results/speech/{wildcards.name}/face.mp4",
+                "audio": UTTERANCES[wildcards.name]["audio"]}
+    return {**inputs, "video": DRIVE[wildcards.name]["video"]}
+
+
+# --- the report ------------------------------------------------------------------------------------
+
+def metric_files(wildcards=None):
+    """Every measure the run writes: the stages against the demo truth, each clip's, and each blendshape fit."""
+    files = []
+    if USING_DEMO:
+        files += [f"results/metrics/{stage}.json" for stage in
+                  ("align", "stabilize", "flow", "mmm", "track", "meshik", "speech")]
+        files += [f"results/{kind}/{name}/metrics.json" for kind in ("speech", "drive") for name in HELD_OUT]
+    if config["export"]["glb"]:
+        files += [f"results/{kind}/{name}/blendshape_fit.json" for kind, names in (("speech", UTTERANCES),
+                                                                                 ("drive", DRIVE)) for name in names]
+    return files
+
+
+def report_inputs_before_benchmarks(wildcards=None):
+    """The figures, tables and deliverables the speed figure waits for, so it sees every job's benchmark."""
+    figures = [target for target in report_targets() if target != "results/report/benchmarks.png"]
+    return figures + export_targets() + metric_files()
+
+
+def report_targets():
+    """The report's figures and tables (`snakemake --report results/report.html` collects them)."""
+    targets = ["results/report/benchmarks.png"]
+    if UTTERANCES:
+        targets += ["results/report/mmm/prototypes.png"]
+        targets += [f"results/report/speech/{name}/alignment.png" for name in UTTERANCES]
+    targets += [f"results/report/{kind}/{name}/tracking.png" for kind, names in (("speech", UTTERANCES),
+                                                                               ("drive", DRIVE)) for name in names]
+    if metric_files():
+        targets += ["results/report/metrics.html"]
+    return targets
+
+
+if config["export"]["blend"] or config["export"]["fbx"]:
+    from talkmesh.blender import INSTALL_HINT, find_blender_python
+    from talkmesh.errors import InputError
+
+    if find_blender_python(config["export"]["blender_python"]) is None:
+        raise InputError("config keys export.blend / export.fbx", "need Blender's Python (bpy), which was not found",
+                         INSTALL_HINT)

@@ -47,11 +47,13 @@ rule export_glb:
 
 
 rule export_arkit_csv:
-    """ARKit blendshape curves in the Live Link Face CSV layout, from the fitted weights."""
+    """ARKit blendshape curves from the fitted weights, in the Live Link Face CSV layout: one column per ARKit-named
+    example (arkit.csv), and the app's fixed 52-shape take (livelinkface.csv)."""
     input:
         "results/{kind}/{name}/blendshape_weights.npz",
     output:
-        "results/{kind}/{name}/arkit.csv",
+        arkit="results/{kind}/{name}/arkit.csv",
+        live_link="results/{kind}/{name}/livelinkface.csv",
     conda:
         "../envs/talkmesh.yaml"
     log:

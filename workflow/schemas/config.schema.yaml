@@ -85,6 +85,25 @@ properties:
       prototypes: {type: integer, minimum: 4, maximum: 200}
       analysis_chunks: {type: integer, minimum: 1, maximum: 1024}
       analysis_prior: {type: number, exclusiveMinimum: 0}
+  export:
+    type: object
+    additionalProperties: false
+    properties:
+      usd: {type: boolean}
+      glb: {type: boolean}
+      arkit_csv: {type: boolean}
+      timeline: {type: boolean}
+      preview: {type: boolean}
+      blend: {type: boolean}
+      fbx: {type: boolean}
+      blender_python: {type: ["string", "null"]}
+  preview:
+    type: object
+    additionalProperties: false
+    properties:
+      height: {type: integer, minimum: 32, maximum: 2160, multipleOf: 2}
+      supersample: {type: integer, minimum: 1, maximum: 4}
+      three_quarter_deg: {type: number, minimum: -90, maximum: 90}
   demo:
     type: object
     additionalProperties: false
@@ -97,4 +116,4 @@ properties:
       rig: {type: ["string", "null"]}
       supersample: {type: integer, minimum: 1, maximum: 4}
       film_chunks: {type: integer, minimum: 1, maximum: 256}
-required: [corpus, meshes, tracking, meshik, utterances, drive, stabilize, flow, mmm, demo]
+required: [corpus, meshes, tracking, meshik, utterances, drive, stabilize, flow, mmm, export, preview, demo]

@@ -1,9 +1,12 @@
 """Snakemake adapter for the export_arkit_csv rule."""
 import numpy as np
 
-from talkmesh.export import write_arkit_csv
+from talkmesh.export import write_arkit_csv, write_live_link_csv
 from talkmesh.progress import to_log
 
-with to_log(snakemake.log[0]):
+with to_log(snakemake.log[0]) as log:
     with np.load(snakemake.input[0]) as fitted:
-        write_arkit_csv(snakemake.output[0], fitted["weights"], [str(n) for n in fitted["names"]], float(fitted["fps"]))
+        weights, names, fps = fitted["weights"], [str(name) for name in fitted["names"]], float(fitted["fps"])
+    columns = write_arkit_csv(snakemake.output.arkit, weights, names, fps)
+    driven = write_live_link_csv(snakemake.output.live_link, weights, names, fps)
+    log.info(f"{columns} ARKit-named examples of {len(names)}; {driven} of Live Link Face's 52 shapes driven")

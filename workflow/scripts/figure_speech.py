@@ -1,0 +1,8 @@
+"""Snakemake adapter for the figure_speech rule."""
+from talkmesh.figures import plot_alignment, plot_trajectory
+from talkmesh.progress import to_log
+
+with to_log(snakemake.log[0]):
+    inputs, output = snakemake.input, snakemake.output
+    plot_alignment(inputs.audio, inputs.textgrid, output.alignment)
+    plot_trajectory(inputs.model, inputs.labels, output.trajectory)
