@@ -39,6 +39,15 @@ mmm:
   prototypes: 46       # prototype mouth images of the Multidimensional Morphable Model
   analysis_chunks: 4   # parallel jobs analyzing the corpus frames
   analysis_prior: 1.0  # weight of the Gaussian prior of the analysis fit (larger: fewer wild blends)
+  trajectory:          # phone targets to trajectories: changing these reruns training and synthesis, not the analysis
+    order: 2                        # smoothness operator: 1 (first difference) or 2 (second)
+    core_fraction: 0.34             # phone targets from the central part of each phone segment (1: all its frames)
+    prior_frames: 5                 # a rarely seen phone leans on its class, as if the class gave it this many frames
+    closure_weight: 3               # weight of /p b m/ frames' targets, so short closures close (1: like any phone)
+    per_dimension_smoothness: true  # one smoothness weight per MMM dimension (false: one for all, as in the paper)
+    train_variances: true           # train the phone variances along with the smoothness
+    iterations: 100                 # L-BFGS iterations of the training
+    variance_pull: 0.01             # pull of the trained variances towards their sample values
 
 export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)
   usd: true          # animation.usdc: the meshes as time-sampled points, with the audio

@@ -1,43 +1,46 @@
 """MMM on the demo corpus: build time, synthesis and analysis speed, reconstruction and held-out sentence quality.
 
-Run from the repository root after the workflow has produced ``results/corpus`` and ``results/speech``:
+Run after the workflow has produced ``results/corpus`` and ``results/speech`` in a run folder (default the
+repository root):
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/mmm.py [--work DIR] [--stage build|analyze|evaluate|all]
+    OPENBLAS_NUM_THREADS=1 python -m benchmarks.mmm [--run DIR] [--work DIR] [--stage ...]
 
 (single-threaded BLAS: the analysis's small products run several times slower multi-threaded on a shared
-machine). Writes ``results/benchmarks/mmm.json``. Intermediate files (model, analysed parameters) go to
-``--work`` (default ``/tmp/talkmesh-mmm-benchmark``), so the stages can be rerun separately; ``analyze`` can
-be split over processes with ``--chunk i --chunks n``.
+machine). Writes ``results/benchmarks/mmm.json``. Stages:
 
-The corpus is split into sentences at long silences: every fifth sentence (from the third) is the **test**
-set, never seen by the model (no prototype, no path node, no phoneme statistics, no training); every fifth
-(from the fifth) is the **tuning** set the smoothness and variances are trained on; the rest build the model
-and the phoneme means. Figures:
+- ``build``, ``analyze``: the model and the analysed corpus into ``--work`` (default
+  ``/tmp/talkmesh-mmm-benchmark``), timed; ``analyze`` can be split over processes (``--chunk i --chunks n``);
+- ``evaluate``: synthesis frames per second (the mouth crop of the 320x240 analysis frame, 1 and 2 numba
+  threads), analysis frames per second, analysis→synthesis PSNR on the corpus test sentences, trajectory error,
+  and the demo's held-out sentences measured as the ``metrics_speech_video`` rule measures them
+  (`talkmesh.mouth_metrics`), for the trajectory model (the workflow's ``mmm.trajectory`` defaults) and the
+  viseme-lookup baseline;
+- ``workflow``: the whole model build as the workflow runs it on ``--cores 2`` (``mmm_build``, the chunked
+  ``mmm_analyze``, ``mmm_train``), forced, in the run folder: ``workflow_model_build_s``.
 
-- ``build_s``, ``synthesis_fps`` (1 and 2 numba threads), ``analysis_fps`` (one process);
-- ``analysis_psnr_db_test_*``: analysis→synthesis PSNR in the mouth mask on the test frames;
-- ``trajectory_*``: synthesized vs analysed trajectories on the test sentences (normalized RMSE);
-- ``heldout_*``: the demo's held-out sentences (aligned from audio): synthesized mouth vs the true render,
-  brought into the stabilized frame by its true homography (truth read here only), PSNR/SSIM in the mouth
-  mask, for the trained trajectory model and the viseme-lookup baseline.
+The corpus is split into sentences at long silences (`talkmesh.trajectory.corpus_split`): the **test** set is
+never seen by the model (no prototype, no path node, no phoneme statistics, no training), the **tune** set
+trains the smoothness and variances, the rest build the model and the phoneme means.
 """
 import argparse
+import dataclasses
 import glob
 import json
 import logging
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_result  # noqa: E402
-from talkmesh import mmm, stabilize, trajectory  # noqa: E402
+from talkmesh import mmm, mouth_metrics, speech, trajectory  # noqa: E402
 from talkmesh.corpus import read_frame_labels  # noqa: E402
 from talkmesh.io.video import VideoReader, read_frames  # noqa: E402
+from talkmesh.track import load_points  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
@@ -100,61 +103,38 @@ def synthesis_speed(model, parameters, threads):
     return fps
 
 
-def ssim(image, truth, mask):
-    """Mean SSIM (grey, 7x7 Gaussian windows) over the mask."""
-    a = cv2.cvtColor(np.float32(image), cv2.COLOR_BGR2GRAY).astype(np.float64)
-    b = cv2.cvtColor(np.float32(truth), cv2.COLOR_BGR2GRAY).astype(np.float64)
-    c1, c2 = 0.01 ** 2, 0.03 ** 2
+def trained_models(parameters, labels, masks, sets):
+    """Phoneme models as the mmm_train rule makes them, with the workflow's default trajectory settings."""
+    settings = speech.TRAJECTORY_DEFAULTS
+    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
+                                           order=settings["order"], core_fraction=settings["core_fraction"],
+                                           prior_frames=settings["prior_frames"])
+    models = dataclasses.replace(models, closure_weight=settings["closure_weight"])
+    tune = [(labels[a:b], parameters[a:b]) for a, b in sets["tune"]]
+    started = time.perf_counter()
+    trained, report = trajectory.train(models, tune, iterations=settings["iterations"],
+                                       variance_pull=settings["variance_pull"],
+                                       train_variances=settings["train_variances"],
+                                       per_dimension=settings["per_dimension_smoothness"])
+    return models, trained, report, time.perf_counter() - started
 
-    def blur(x):
-        return cv2.GaussianBlur(x, (7, 7), 1.5)
 
-    mu_a, mu_b = blur(a), blur(b)
-    var_a, var_b, cov = blur(a * a) - mu_a ** 2, blur(b * b) - mu_b ** 2, blur(a * b) - mu_a * mu_b
-    value = ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
-    return float(value[mask].mean())
-
-
-def true_mouth_crops(utterance, box):
-    """The true render of a held-out sentence in the corpus's stabilized frame, cropped to the mouth box.
-
-    The true homographies of a recording are relative to its own first frame, and a held-out sentence starts
-    in another head pose than the corpus. So its first frame is registered onto the corpus's first
-    stabilized frame once (ECC homography on the face outside the mouth box, started from the true feature
-    points' homography); every frame is then brought in by its true homography composed with that.
-    """
-    truth = np.load(RESULTS / "demo" / "truth" / "heldout" / f"{utterance}.npz")
-    corpus_truth = np.load(RESULTS / "demo" / "truth" / "corpus.npz")
-    size = stabilize.ANALYSIS_SIZE
-    full = tuple(int(v) for v in truth["image_size"])
-    homographies = stabilize.scale_homographies(truth["homography"], full, size)
-    frames = [cv2.resize(frame, size, interpolation=cv2.INTER_AREA)
-              for _, _, frame in VideoReader(RESULTS / "demo" / "heldout" / utterance / "video.mp4")]
+def held_out_sentences(model):
+    """Per demo held-out sentence: its true crops and points in the corpus's stabilized frame, its true phones,
+    its aligned frame phones; and the reference points in crop pixels."""
+    motion = np.load(RESULTS / "corpus" / "head_motion.npz")
+    info = json.loads((RESULTS / "corpus" / "info.json").read_text())
+    reference = mouth_metrics.to_analysis_pixels(load_points(RESULTS / "demo" / "points.json"),
+                                                 info["source_size"], info["analysis_size"])
     template = next(iter(VideoReader(RESULTS / "corpus" / "stabilized.mkv")))[2]
-    start, _ = cv2.findHomography(corpus_truth["points"][0], truth["points"][0], 0)
-    start = stabilize.scale_homographies(start, full, size)
-    mask = np.load(RESULTS / "corpus" / "head_motion.npz")["mask"].astype(np.uint8)
-    x0, y0, x1, y1 = (int(v) for v in box)
-    mask[y0:y1, x0:x1] = 0
-    grey = [cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float32) for image in (template, frames[0])]
-    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-6)
-    _, align = cv2.findTransformECC(grey[0], grey[1], start.astype(np.float32), cv2.MOTION_HOMOGRAPHY, criteria,
-                                    mask, 3)
-    crops = []
-    for index, frame in enumerate(frames):
-        still = stabilize.stabilize_frame(frame, homographies[index] @ align.astype(np.float64))
-        crops.append(mmm.to_float_image(np.ascontiguousarray(stabilize.crop_box(still, box))))
-    return crops
-
-
-def sentence_scores(model, parameters, crops):
-    psnr, similarity = [], []
-    for row, truth in zip(parameters, crops):
-        alpha, beta = model.split(row)
-        image = np.clip(mmm.synthesize(model, alpha, beta), 0, 1)
-        psnr.append(mmm.psnr_db(image, truth, model.mask))
-        similarity.append(ssim(image, truth, model.mask))
-    return float(np.mean(psnr)), float(np.mean(similarity))
+    sentences = {}
+    for utterance in sorted(p.name for p in (RESULTS / "speech").glob("heldout*")):
+        truth = dict(np.load(RESULTS / "demo" / "truth" / "heldout" / f"{utterance}.npz"))
+        crops, points = mouth_metrics.true_render_in_crop(truth, RESULTS / "demo" / "heldout" / utterance / "video.mp4",
+                                                          template, motion["mask"], model.mouth_box, reference)
+        sentences[utterance] = (crops, points, truth["frame_phone"],
+                                read_frame_labels(RESULTS / "speech" / utterance / "frame_phones.tsv"))
+    return sentences, reference - model.mouth_box[:2]
 
 
 def stage_evaluate(work):
@@ -165,91 +145,91 @@ def stage_evaluate(work):
     frames, parameters, psnr, analysis_seconds = load_analysis(work)
     if len(frames) != len(labels):
         raise SystemExit(f"analysis covers {len(frames)} of {len(labels)} frames; run every chunk first")
+    width, height = model.size
     figures = {"build_s": round(build["build_s"], 2), "corpus_frames": int(len(labels)),
                "train_frames": int(masks["train"].sum()), "test_frames": int(masks["test"].sum()),
                "prototypes": model.prototype_count, "flow_kinds": build["info"]["flow_kinds"],
+               "mouth_crop": f"{width}x{height} of the 320x240 analysis frame",
                "analysis_fps_one_process": round(len(frames) / analysis_seconds, 2)}
     for name in ("train", "test"):
         values = psnr[masks[name]]
         figures[f"analysis_psnr_db_{name}_mean"] = round(float(values.mean()), 2)
         figures[f"analysis_psnr_db_{name}_p05"] = round(float(np.percentile(values, 5)), 2)
-    # start-only (flow projection + texture least squares) on a sample of test frames, for comparison
-    sample = np.flatnonzero(masks["test"])[::10]
-    crops = read_frames(RESULTS / "corpus" / "mouth.mkv", indices=sample)
-    flows = mmm.FlowSource(flow_paths())
-    with np.load(sorted(work.glob("analysis_*_of_*.npz"))[0]) as first:
-        prior, iterations = float(first["prior"]), int(first["iterations"])
-    figures["analysis_prior"], figures["analysis_iterations"] = prior, iterations
-    analyzer = mmm._Analyzer(model, prior, 4, 10)
-    figures["analysis_psnr_db_test_sample_4_lm_iterations_mean"] = round(float(np.mean(
-        [analyzer.fit(crop, flows[index])[1] for crop, index in zip(crops, sample)])), 2)
     figures["synthesis_fps_1_thread"] = round(synthesis_speed(model, parameters[:300], 1), 1)
     figures["synthesis_fps_2_threads"] = round(synthesis_speed(model, parameters[:300], 2), 1)
 
-    # phoneme models from the train sentences, trained on the tune sentences, tested on the test sentences
-    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]])
-
-    def pairs(spans):
-        return [(labels[a:b], parameters[a:b]) for a, b in spans]
-
-    started = time.perf_counter()
-    trained, report = trajectory.train(models, pairs(sets["tune"]), validation=pairs(sets["test"]))
-    figures["training_s"] = round(time.perf_counter() - started, 2)
+    models, trained, report, training_s = trained_models(parameters, labels, masks, sets)
+    figures["training_s"] = round(training_s, 2)
     figures["training"] = {key: round(value, 5) if isinstance(value, float) else value
                            for key, value in report.items()}
-    frames_total = sum(b - a for a, b in sets["test"]) * model.dimensions
+    test = [(labels[a:b], parameters[a:b]) for a, b in sets["test"]]
+    count = sum(len(l) for l, _ in test) * models.dimensions
     for name, candidate in (("untrained", models), ("trained", trained)):
-        loss = trajectory.trajectory_loss(candidate, pairs(sets["test"]), with_gradient=False)[0]
-        figures[f"trajectory_test_nrmse_{name}"] = round(float(np.sqrt(loss / frames_total)), 4)
+        loss = trajectory.trajectory_loss(candidate, test, with_gradient=False)[0]
+        figures[f"trajectory_test_nrmse_{name}"] = round(float(np.sqrt(loss / count)), 4)
     prototypes = model.prototype_parameters()
-    error = 0.0
-    for labels_, z in pairs(sets["test"]):
-        error += float(np.sum(((trajectory.viseme_lookup(trained, prototypes, labels_) - z) / trained.scale) ** 2))
-    figures["trajectory_test_nrmse_viseme_lookup"] = round(float(np.sqrt(error / frames_total)), 4)
-    # image level on the corpus test sentences: trajectory synthesis vs the real frames
-    test_frames = np.flatnonzero(masks["test"])
-    test_crops = [mmm.to_float_image(c) for c in read_frames(RESULTS / "corpus" / "mouth.mkv", indices=test_frames)]
-    crop_of = dict(zip(test_frames.tolist(), test_crops))
-    for name, make in (("trajectory", lambda l: trajectory.synthesize_trajectory(trained, l)),
-                       ("viseme_lookup", lambda l: trajectory.viseme_lookup(trained, prototypes, l))):
-        scores = []
-        for a, b in sets["test"]:
-            scores.append(sentence_scores(model, make(labels[a:b]), [crop_of[i] for i in range(a, b)]))
-        figures[f"corpus_test_{name}_psnr_db"] = round(float(np.mean([s[0] for s in scores])), 2)
-        figures[f"corpus_test_{name}_ssim"] = round(float(np.mean([s[1] for s in scores])), 4)
+    error = sum(float(np.sum(((trajectory.viseme_lookup(trained, prototypes, l) - z) / trained.scale) ** 2))
+                for l, z in test)
+    figures["trajectory_test_nrmse_viseme_lookup"] = round(float(np.sqrt(error / count)), 4)
 
-    # the demo's held-out sentences
-    for utterance in sorted(p.name for p in (RESULTS / "speech").glob("heldout*")):
-        utterance_labels = read_frame_labels(RESULTS / "speech" / utterance / "frame_phones.tsv")
-        crops = true_mouth_crops(utterance, model.mouth_box)
-        count = min(len(crops), len(utterance_labels))
-        for name, make in (("trajectory", lambda l: trajectory.synthesize_trajectory(trained, l)),
-                           ("viseme_lookup", lambda l: trajectory.viseme_lookup(trained, prototypes, l))):
-            value_psnr, value_ssim = sentence_scores(model, make(utterance_labels[:count]), crops[:count])
-            figures[f"heldout_{utterance}_{name}_psnr_db"] = round(value_psnr, 2)
-            figures[f"heldout_{utterance}_{name}_ssim"] = round(value_ssim, 4)
-    for name in ("trajectory", "viseme_lookup"):
-        for measure in ("psnr_db", "ssim"):
-            values = [v for k, v in figures.items() if k.startswith("heldout_heldout") and k.endswith(
-                f"_{name}_{measure}")]
-            if values:
-                figures[f"heldout_mean_{name}_{measure}"] = round(float(np.mean(values)), 4)
+    makers = {"trajectory": lambda l: trajectory.synthesize_trajectory(trained, l),
+              "viseme_lookup": lambda l: trajectory.viseme_lookup(trained, prototypes, l)}
+    sentences, reference = held_out_sentences(model)
+    per_sentence = []
+    for utterance, (crops, points, true_phones, frame_phones) in sentences.items():
+        row = {}
+        for name, make in makers.items():
+            trajectory_parameters = make(frame_phones)
+            synthesized = np.stack([np.clip(image, 0, 1) for image in
+                                    mmm.synthesize_sequence(model, trajectory_parameters)])
+            measured = mouth_metrics.sequence_metrics(model, synthesized, model.split(trajectory_parameters)[0],
+                                                      crops, points, reference, true_phones)
+            row["frames"], row["closures"] = measured.pop("frames"), measured.pop("closures")
+            row.update({f"{name}_{key}": value for key, value in measured.items()})
+        per_sentence.append(row)
+        figures.update({f"heldout_{utterance}_{key}": round(value, 4) for key, value in row.items()})
+    figures.update({f"heldout_{key}": round(value, 4) if isinstance(value, float) else value
+                    for key, value in mouth_metrics.summarize(per_sentence).items()})
     figures["blas_threads"] = os.environ.get("OPENBLAS_NUM_THREADS", "default")
     return figures
 
 
+def stage_workflow(run):
+    """Seconds of the forced model build (build, analysis chunks, training) by the workflow on 2 cores."""
+    command = ["snakemake", "results/mmm/model.npz", "-s", str(ROOT / "Snakefile"), "--directory", str(run),
+               "--cores", "2", "--forcerun", "mmm_build"]
+    started = time.perf_counter()
+    result = subprocess.run(command, capture_output=True, text=True)
+    seconds = time.perf_counter() - started
+    if result.returncode != 0:
+        raise SystemExit(result.stderr[-3000:])
+    jobs = {}
+    for tsv in sorted(Path(run, "results", "benchmarks").glob("mmm_*")):
+        for path in ([tsv] if tsv.is_file() else sorted(tsv.glob("*.tsv"))):
+            jobs[str(path.relative_to(Path(run, "results", "benchmarks")))] = float(
+                path.read_text().splitlines()[1].split("\t")[0])
+    return {"workflow_model_build_s": round(seconds, 1), "workflow_model_build_jobs_s": jobs}
+
+
 def main(argv=None):
+    global RESULTS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--run", default=str(ROOT), help="the workflow's run folder (holding results/)")
     parser.add_argument("--work", default="/tmp/talkmesh-mmm-benchmark")
-    parser.add_argument("--stage", default="all", choices=["build", "analyze", "evaluate", "all"])
+    parser.add_argument("--stage", default="all", choices=["build", "analyze", "evaluate", "workflow", "all"])
     parser.add_argument("--chunk", type=int, default=0)
     parser.add_argument("--chunks", type=int, default=1)
-    parser.add_argument("--iterations", type=int, default=2, help="analysis LM iterations")
+    parser.add_argument("--iterations", type=int, default=2, help="analysis LM iterations (the workflow's: 2)")
     parser.add_argument("--prior", type=float, default=1.0, help="analysis prior weight")
-    args = parser.parse_args(argv)
+    args, rest = parser.parse_known_args(argv)
+    if any(argument.startswith("-") for argument in rest):  # names given to benchmarks.run are not for us
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    RESULTS = Path(args.run) / "results"
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
+    if args.stage == "workflow":
+        return write_result("mmm_workflow_build", stage_workflow(Path(args.run)))
     if args.stage in ("build", "all"):
         print(f"build: {stage_build(work):.1f} s")
     if args.stage in ("analyze", "all"):

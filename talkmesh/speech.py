@@ -1,9 +1,12 @@
 """The speech path end to end: build the MMM from the corpus, analyze it, learn the phoneme trajectories,
 and synthesize the mouth video of new speech. Each function is one workflow rule's work."""
+import dataclasses
+
 import numpy as np
 
 from talkmesh import mmm, trajectory
 from talkmesh.corpus import read_frame_labels
+from talkmesh.errors import InputError
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 
@@ -36,45 +39,97 @@ def read_analysis(chunk_paths):
     return parameters, psnr
 
 
-def train(analysis_paths, labels_path, out_path):
+TRAJECTORY_DEFAULTS = {"order": 2, "core_fraction": 0.34, "prior_frames": 5.0, "closure_weight": 3.0,
+                       "per_dimension_smoothness": True, "train_variances": True, "iterations": 100,
+                       "variance_pull": 0.01}
+"""The ``mmm.trajectory`` settings of config.yaml, as `train` takes them."""
+
+
+def train(analysis_paths, labels_path, out_path, settings=None):
     """Phoneme models from the training sentences, trained on the tuning ones; measured on the test ones.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        The ``mmm.trajectory`` settings (`TRAJECTORY_DEFAULTS` fills what is missing): smoothness ``order``,
+        the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
+        in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
+        ``train_variances``, L-BFGS ``iterations``, ``variance_pull`` (see `talkmesh.trajectory`).
 
     Returns
     -------
     dict
         Flat figures for the mmm metrics: analysis PSNR on test frames, trajectory error before and after
-        training, the trained smoothness.
+        training and of the viseme-lookup baseline, the trained smoothness.
     """
+    settings = {**TRAJECTORY_DEFAULTS, **(settings or {})}
     labels = read_frame_labels(labels_path)
     parameters, psnr = read_analysis(analysis_paths)
     masks, sets = trajectory.corpus_split(labels)
-    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]])
+    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
+                                           order=settings["order"], core_fraction=settings["core_fraction"],
+                                           prior_frames=settings["prior_frames"])
+    models = dataclasses.replace(models, closure_weight=float(settings["closure_weight"]))
 
     def pairs(spans):
         return [(labels[a:b], parameters[a:b]) for a, b in spans]
 
-    trained, report = trajectory.train(models, pairs(sets["tune"]), validation=pairs(sets["test"]))
+    trained, report = trajectory.train(models, pairs(sets["tune"]), validation=pairs(sets["test"]),
+                                       iterations=settings["iterations"], variance_pull=settings["variance_pull"],
+                                       train_variances=settings["train_variances"],
+                                       per_dimension=settings["per_dimension_smoothness"])
     write_npz(out_path, trained.to_arrays())
     count = sum(b - a for a, b in sets["test"]) * models.dimensions
     figures = {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
                "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)),
-               "trained_smoothness": float(trained.smoothness), "test_frames": int(masks["test"].sum())}
+               "trained_smoothness_median": report["smoothness_median"], "test_frames": int(masks["test"].sum())}
     for name, candidate in (("untrained", models), ("trained", trained)):
         loss = trajectory.trajectory_loss(candidate, pairs(sets["test"]), with_gradient=False)[0]
         figures[f"trajectory_test_nrmse_{name}"] = float(np.sqrt(loss / count))
     return figures
 
 
-def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path):
-    """The mouth video of an utterance from its frame phones: trajectory, then MMM synthesis (lossless)."""
-    model = mmm.load_model(morphable_path)
-    with np.load(phonemes_path) as arrays:
-        phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
+SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
+
+
+def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, parameters_path=None,
+                     method="trajectory"):
+    """The mouth video of an utterance from its frame phones: trajectory, then MMM synthesis (lossless).
+
+    Parameters
+    ----------
+    method : {"trajectory", "viseme_lookup"}
+        The trained trajectory model, or the baseline: each phone's nearest prototype, held (no trajectory).
+    parameters_path : str or Path, optional
+        Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
+
+    Returns
+    -------
+    (T, Ks + Kt) float64
+
+    Raises
+    ------
+    InputError
+        If the utterance has no frames.
+    """
+    if method not in SYNTHESIS_METHODS:
+        raise ValueError(f"unknown synthesis method {method!r}; use one of {SYNTHESIS_METHODS}")
     labels = read_frame_labels(labels_path)
-    parameters = trajectory.synthesize_trajectory(phonemes, labels)
+    if len(labels) == 0:
+        raise InputError(labels_path, "has zero length: the utterance gives no video frame to animate",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    model = mmm.load_model(morphable_path)
+    arrays = read_npz(phonemes_path, "rerun the mmm_train rule: snakemake --forcerun mmm_train")
+    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
+    if method == "trajectory":
+        parameters = trajectory.synthesize_trajectory(phonemes, labels)
+    else:
+        parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)
     with VideoWriter(out_path, fps, model.size, lossless=True) as writer:
-        for image in mmm.synthesize_sequence(model, parameters):
+        for image in mmm.synthesize_sequence(model, parameters, task=f"mmm synthesis ({method})"):
             writer.write(mmm.to_uint8_image(image))
+    if parameters_path is not None:
+        write_npz(parameters_path, {"parameters": parameters, "method": np.array(method)})
     return parameters
 
 

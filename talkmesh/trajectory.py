@@ -15,6 +15,7 @@
   trajectories (each dimension scaled by its corpus standard deviation), with the adjoint gradients, plus a
   small pull of ``log sigma2`` towards its sample value so few sentences cannot run the variances away.
 - **Viseme lookup** baseline: per phone, the parameters of the prototype nearest its mean; no trajectory.
+- ``lam`` is one per dimension by default (`train`): see there why.
 """
 import dataclasses
 import logging
@@ -151,10 +152,13 @@ class PhonemeModels:
         Per phoneme class seen in the corpus (the back-off).
     scale : (d,) float64
         Corpus standard deviation per dimension (the training loss's units).
-    smoothness : float
-        ``lam``.
+    smoothness : float or (d,) float64
+        ``lam``: one for every dimension, or one per dimension (what `train` fits by default).
     order : int
         Order of the temporal difference ``W`` (1 or 2).
+    closure_weight : float
+        Factor on the data term of /p b m/ frames: the lips must meet there, however short the closure, where
+        smoothing alone lets a two-frame closure between open vowels stay ajar.
     """
 
     phones: list
@@ -167,10 +171,16 @@ class PhonemeModels:
     scale: np.ndarray
     smoothness: float = 1.0
     order: int = 2
+    closure_weight: float = 1.0
 
     @property
     def dimensions(self):
         return int(self.means.shape[1])
+
+    def smoothness_vector(self, smoothness=None):
+        """(d,) float64: ``lam`` of every dimension (``smoothness`` overrides the models' own)."""
+        value = self.smoothness if smoothness is None else smoothness
+        return np.broadcast_to(np.asarray(value, np.float64), (self.dimensions,)).copy()
 
     def lookup(self, phone):
         """``(mean (d,), variance (d,), source)`` for a phone, backing off to its class, then silence."""
@@ -218,7 +228,8 @@ class PhonemeModels:
                 f"{prefix}variances": self.variances, f"{prefix}counts": self.counts,
                 f"{prefix}class_names": np.asarray(self.class_names, str), f"{prefix}class_means": self.class_means,
                 f"{prefix}class_variances": self.class_variances, f"{prefix}scale": self.scale,
-                f"{prefix}smoothness": np.float64(self.smoothness), f"{prefix}order": np.int64(self.order)}
+                f"{prefix}smoothness": np.asarray(self.smoothness, np.float64), f"{prefix}order": np.int64(self.order),
+                f"{prefix}closure_weight": np.float64(self.closure_weight)}
 
     @classmethod
     def from_arrays(cls, arrays, prefix="phoneme_", source="phoneme models"):
@@ -230,11 +241,29 @@ class PhonemeModels:
                    class_names=[str(c) for c in arrays[f"{prefix}class_names"]],
                    class_means=np.asarray(arrays[f"{prefix}class_means"]),
                    class_variances=np.asarray(arrays[f"{prefix}class_variances"]),
-                   scale=np.asarray(arrays[f"{prefix}scale"]), smoothness=float(arrays[f"{prefix}smoothness"]),
-                   order=int(arrays[f"{prefix}order"]))
+                   scale=np.asarray(arrays[f"{prefix}scale"]), smoothness=_smoothness_value(arrays[f"{prefix}smoothness"]),
+                   order=int(arrays[f"{prefix}order"]),
+                   closure_weight=float(arrays.get(f"{prefix}closure_weight", 1.0)))
 
 
-def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=2):
+def _smoothness_value(array):
+    """A stored ``lam``: a float, or a (d,) array per dimension."""
+    array = np.asarray(array, np.float64)
+    return float(array) if array.ndim == 0 else array
+
+
+def segment_cores(labels, fraction):
+    """(T,) bool: the central ``fraction`` of every run of one label (at least one frame of each)."""
+    mask = np.zeros(len(labels), bool)
+    for _, start, stop in segments(labels):
+        keep = max(1, int(round((stop - start) * float(fraction))))
+        begin = start + (stop - start - keep) // 2
+        mask[begin:begin + keep] = True
+    return mask
+
+
+def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=2, core_fraction=1.0,
+                       prior_frames=0.0):
     """Per-phoneme means and diagonal variances of analysed corpus parameters.
 
     Parameters
@@ -245,6 +274,12 @@ def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, 
         The phone of each frame (``SIL`` for silence).
     variance_floor : float
         Floor of every variance, as a fraction of the corpus variance of its dimension.
+    core_fraction : float
+        The statistics come from the central part of each phone segment, this fraction of its frames (at least
+        one): the frames at a segment's edges are on their way from or to the neighbours, a transition the
+        trajectory synthesis makes itself; counted in, they pull a closure's target open and widen its variance.
+    prior_frames : float
+        Weight, in frames, of the phone's class in its mean and variance (0: the phone's own statistics alone).
     smoothness : float
         Initial ``lam``.
     order : int
@@ -262,6 +297,9 @@ def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, 
         raise InputError("phoneme models", "have no analysed frames to learn from", "analyse the corpus first")
     corpus_variance = parameters.var(0) + 1e-12
     floor = variance_floor * corpus_variance
+    if core_fraction < 1.0:
+        core = segment_cores(labels, core_fraction)
+        parameters, labels = parameters[core], labels[core]
 
     def gaussian(rows):
         mean = rows.mean(0)
@@ -269,17 +307,27 @@ def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, 
         variance = rows.var(0) if len(rows) > 1 else corpus_variance.copy()
         return mean, np.maximum(variance, floor)
 
-    phones = sorted(set(labels))
-    means, variances, counts = [], [], []
-    for phone in phones:
-        mean, variance = gaussian(parameters[labels == phone])
-        means.append(mean), variances.append(variance), counts.append(int((labels == phone).sum()))
     classes = np.array([phone_class(label) or "" for label in labels])
     class_names = sorted(set(classes) - {""})
     class_means, class_variances = [], []
     for name in class_names:
         mean, variance = gaussian(parameters[classes == name])
         class_means.append(mean), class_variances.append(variance)
+    phones = sorted(set(labels))
+    means, variances, counts = [], [], []
+    for phone in phones:
+        rows = parameters[labels == phone]
+        mean, variance = gaussian(rows)
+        name = phone_class(phone)
+        if prior_frames > 0 and name in class_names:
+            # a phone seen in few frames leans on its class: its mean and spread are shrunk towards the class's
+            # as if the class had given it ``prior_frames`` more frames (one frame alone has no spread of its own)
+            n, k = len(rows), float(prior_frames)
+            index = class_names.index(name)
+            own = rows.var(0) if n > 1 else np.zeros_like(mean)
+            mean = (n * mean + k * class_means[index]) / (n + k)
+            variance = np.maximum((n * own + k * class_variances[index]) / (n + k), floor)
+        means.append(mean), variances.append(variance), counts.append(len(rows))
     return PhonemeModels(phones=phones, means=np.array(means), variances=np.array(variances),
                          counts=np.array(counts, np.int64), class_names=class_names,
                          class_means=np.array(class_means).reshape(-1, parameters.shape[1]),
@@ -329,21 +377,23 @@ def _system(models, labels, smoothness=None, variances=None):
         target_variances = target_variances.copy()
         target_variances[known] = variances[phone_index[known]]
     weights = 1.0 / durations(labels).astype(np.float64)  # D_tt^2
+    if models.closure_weight != 1.0:
+        weights[[phone_class(label) == "bilabial" for label in labels]] *= models.closure_weight
     a = weights[:, None] / target_variances
-    lam = models.smoothness if smoothness is None else float(smoothness)
+    lam = models.smoothness_vector(smoothness)
     bands = _smoothness_bands(len(labels), models.order) if len(labels) > models.order else None
     return means, a, lam, bands, phone_index
 
 
 def _solve(a, lam, bands, rhs):
-    """Solve ``(diag(a_k) + lam W'W) x_k = rhs_k`` for every dimension k. a, rhs: (T, d)."""
+    """Solve ``(diag(a_k) + lam_k W'W) x_k = rhs_k`` for every dimension k. a, rhs: (T, d); lam: (d,)."""
     frames, dimensions = a.shape
     out = np.empty_like(rhs)
     if bands is None:
         return rhs / a
     order = bands.shape[0] - 1
     for k in range(dimensions):
-        system = lam * bands
+        system = lam[k] * bands
         system[order] = system[order] + a[:, k]
         out[:, k] = solveh_banded(system, rhs[:, k], check_finite=False)
     return out
@@ -357,7 +407,7 @@ def synthesize_trajectory(models, labels, smoothness=None):
     models : PhonemeModels
     labels : (T,) str
         The phone of each video frame (``SIL`` for silence), from the utterance's alignment.
-    smoothness : float, optional
+    smoothness : float or (d,) float, optional
         ``lam`` (default ``models.smoothness``).
 
     Returns
@@ -377,53 +427,60 @@ def system_matrix(models, labels, dimension, smoothness=None):
     """Dense ``D' S^-1 D + lam W'W`` of one dimension (for checking the banded solve). (T, T)"""
     means, a, lam, bands, _ = _system(models, labels, smoothness)
     operator = difference_operator(len(labels), models.order)
-    return np.diag(a[:, dimension]) + lam * operator.T @ operator
+    return np.diag(a[:, dimension]) + lam[dimension] * operator.T @ operator
 
 
 # ---------------------------------------------------------------------------------------------------------
 # Training
 
 
-def trajectory_loss(models, utterances, log_smoothness=None, log_variances=None, with_gradient=True):
+def trajectory_loss(models, utterances, log_smoothness=None, log_variances=None, with_gradient=True,
+                    per_dimension=False):
     """Squared error of synthesized against analysed trajectories, and its gradient (3.8).
 
     Parameters
     ----------
     models : PhonemeModels
     utterances : list of (labels (T,) str, z (T, d) float)
-    log_smoothness : float, optional
-        ``log lam`` (default the models').
+    log_smoothness : float or (d,) float, optional
+        ``log lam``, shared or per dimension (default the models').
     log_variances : (n, d) float, optional
         ``log sigma2`` of the models' phones (default theirs).
+    per_dimension : bool
+        Return the loss per dimension, (d,), instead of its sum.
 
     Returns
     -------
-    loss : float
-        ``sum ((y - z) / scale)^2`` over utterances, frames and dimensions.
-    gradient_log_smoothness : float
+    loss : float or (d,) float64
+        ``sum ((y - z) / scale)^2`` over utterances, frames (and dimensions).
+    gradient_log_smoothness : float or (d,) float64
+        Shaped like ``log_smoothness`` (like the models' ``smoothness`` when it is not given).
     gradient_log_variances : (n, d) float64
     """
-    lam = models.smoothness if log_smoothness is None else float(np.exp(log_smoothness))
+    shared = np.ndim(models.smoothness if log_smoothness is None else log_smoothness) == 0
+    lam = models.smoothness_vector(None if log_smoothness is None else np.exp(log_smoothness))
     variances = models.variances if log_variances is None else np.exp(log_variances)
     weight = 1.0 / models.scale ** 2
-    loss, gradient_lam = 0.0, 0.0
+    loss = np.zeros(models.dimensions)
+    gradient_lam = np.zeros(models.dimensions)
     gradient_variances = np.zeros_like(variances)
     for labels, z in utterances:
-        means, a, lam_, bands, phone_index = _system(models, labels, lam, variances)
+        means, a, _, bands, phone_index = _system(models, labels, lam, variances)
         y = _solve(a, lam, bands, a * means)
         error = y - np.asarray(z, np.float64)
-        loss += float(np.sum(weight * error ** 2))
+        loss += np.sum(weight * error ** 2, axis=0)
         if not with_gradient or bands is None:
             continue
         g = _solve(a, lam, bands, 2 * weight * error)  # adjoint: A g = dL/dy (A symmetric)
-        smooth_y = _apply_bands(bands, y)
-        gradient_lam += -float(np.sum(g * smooth_y))
+        gradient_lam -= np.sum(g * _apply_bands(bands, y), axis=0)
         # dA/dsigma2 = -a/sigma2 on the diagonal, db/dsigma2 = -a mu/sigma2: dL/dsigma2 = g.(-a/sigma2)(mu - y)
         known = phone_index >= 0
         contribution = g * (-a / variances[np.maximum(phone_index, 0)]) * (means - y)
         np.add.at(gradient_variances, phone_index[known], contribution[known])
-    # chain rule to the log parameters
-    return loss, gradient_lam * lam, gradient_variances * variances
+    gradient_lam = gradient_lam * lam  # chain rule to the log parameters
+    if shared:
+        gradient_lam = float(gradient_lam.sum())
+    return (loss if per_dimension else float(loss.sum())), gradient_lam, gradient_variances * variances
 
 
 def _apply_bands(bands, y):
@@ -437,8 +494,28 @@ def _apply_bands(bands, y):
     return out
 
 
-def train(models, utterances, validation=None, iterations=100, variance_pull=1e-2, train_variances=True):
+SMOOTHNESS_GRID = 10.0 ** np.arange(-9.0, 4.5, 0.5)
+"""Starting values tried for ``lam`` before gradient descent (the loss is not convex in ``log lam``)."""
+
+
+def best_smoothness_on_grid(models, utterances, per_dimension=True, grid=SMOOTHNESS_GRID):
+    """The ``lam`` of a grid with the least loss on ``utterances``: per dimension, or one for all. (d,) or float."""
+    losses = np.array([trajectory_loss(models, utterances, np.full(models.dimensions, np.log(value)),
+                                       with_gradient=False, per_dimension=True)[0] for value in grid])
+    if per_dimension:
+        return grid[np.argmin(losses, axis=0)]
+    return float(grid[np.argmin(losses.sum(axis=1))])
+
+
+def train(models, utterances, validation=None, iterations=100, variance_pull=1e-2, train_variances=True,
+          per_dimension=True):
     """Fit the smoothness ``lam`` and the phone variances to analysed held-out trajectories.
+
+    ``lam`` starts from the best value of `SMOOTHNESS_GRID`, then L-BFGS-B descends on ``log lam`` and
+    ``log sigma2`` with the adjoint gradients. One ``lam`` per dimension is the default: the MMM coordinates
+    differ in spread by four orders of magnitude, and the smoothing a shared ``lam`` gives a dimension,
+    ``lam sigma2 d``, grows with its spread, so a shared one over-smooths the few dimensions that carry the mouth's
+    opening while the many small ones set it (the loss, in units of each dimension's spread, is theirs).
 
     Parameters
     ----------
@@ -449,51 +526,62 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
     validation : list of (labels, z), optional
         Reported before and after, to see over-fitting.
     iterations : int
-        L-BFGS-B iterations at most.
+        L-BFGS-B iterations at most (0: the grid's best ``lam`` only).
     variance_pull : float
         Weight (per parameter, relative to the loss's frames x dimensions) of ``(log sigma2 - log s2_0)^2``.
     train_variances : bool
         False trains ``lam`` only.
+    per_dimension : bool
+        One ``lam`` per dimension (default) or one shared.
 
     Returns
     -------
     models : PhonemeModels
         A copy with the trained ``smoothness`` and ``variances``.
     report : dict
-        Loss per frame and dimension before and after, the trained ``lam``, iterations used.
+        Loss per frame and dimension before (at the models' own ``lam``) and after, the trained ``lam``
+        (median and range), iterations used.
     """
     if not utterances:
         raise InputError("trajectory training", "has no held-out sentences", "hold out some corpus sentences")
     start_log_variances = np.log(models.variances)
     count = sum(len(labels) for labels, _ in utterances) * models.dimensions
     pull = variance_pull * count / start_log_variances.size
+    lams = models.dimensions if per_dimension else 1
 
     def objective(vector):
-        log_lam = vector[0]
-        log_variances = vector[1:].reshape(start_log_variances.shape) if train_variances else start_log_variances
+        log_lam = vector[:lams] if per_dimension else vector[0]
+        log_variances = vector[lams:].reshape(start_log_variances.shape) if train_variances else start_log_variances
         loss, grad_lam, grad_variances = trajectory_loss(models, utterances, log_lam, log_variances)
         difference = log_variances - start_log_variances
         loss = loss / count + pull / count * float(np.sum(difference ** 2))
-        gradient = [np.array([grad_lam / count])]
+        gradient = [np.atleast_1d(grad_lam) / count]
         if train_variances:
             gradient.append((grad_variances / count + 2 * pull / count * difference).ravel())
         return loss, np.concatenate(gradient)
 
-    start = np.concatenate([[np.log(models.smoothness)], start_log_variances.ravel() if train_variances else []])
-    before = objective(start)[0]
-    result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
-                      bounds=[(-12, 12)] + [(-30, 30)] * (len(start) - 1))
-    trained = dataclasses.replace(models, smoothness=float(np.exp(result.x[0])),
-                                  variances=np.exp(result.x[1:].reshape(start_log_variances.shape))
+    before = trajectory_loss(models, utterances, with_gradient=False)[0] / count
+    grid_lam = np.atleast_1d(np.log(best_smoothness_on_grid(models, utterances, per_dimension)))
+    start = np.concatenate([grid_lam, start_log_variances.ravel() if train_variances else []])
+    nit, vector = 0, start
+    if iterations > 0:
+        result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
+                          bounds=[(-25, 12)] * lams + [(-30, 30)] * (len(start) - lams))
+        nit, vector = int(result.nit), result.x
+    lam = np.exp(vector[:lams]) if per_dimension else float(np.exp(vector[0]))
+    trained = dataclasses.replace(models, smoothness=lam,
+                                  variances=np.exp(vector[lams:].reshape(start_log_variances.shape))
                                   if train_variances else models.variances.copy())
-    report = {"loss_before": float(before), "loss_after": float(result.fun), "smoothness": trained.smoothness,
-              "iterations": int(result.nit)}
+    after = trajectory_loss(trained, utterances, with_gradient=False)[0] / count
+    values = np.atleast_1d(lam)
+    report = {"loss_before": float(before), "loss_after": float(after), "smoothness_median": float(np.median(values)),
+              "smoothness_min": float(values.min()), "smoothness_max": float(values.max()), "iterations": nit}
     if validation:
         frames = sum(len(labels) for labels, _ in validation) * models.dimensions
         report["validation_before"] = trajectory_loss(models, validation, with_gradient=False)[0] / frames
         report["validation_after"] = trajectory_loss(trained, validation, with_gradient=False)[0] / frames
-    log.info(f"trajectory training: loss {before:.4f} -> {result.fun:.4f}, lambda {trained.smoothness:.4g}, "
-             f"{result.nit} iterations")
+    log.info(f"trajectory training: loss {before:.4f} -> {after:.4f}, lambda median {np.median(values):.3g} "
+             f"({values.min():.3g}..{values.max():.3g}), {nit} iterations")
     return trained, report
 
 
@@ -522,9 +610,11 @@ def viseme_lookup(models, prototype_parameters, labels):
                          "give speech at least one video frame long (34 ms at 29.97 fps)")
     means, _, _ = models.targets(labels)
     prototypes = np.asarray(prototype_parameters, np.float64)
-    scaled = prototypes / models.scale
     out = np.empty_like(means)
     for label, start, stop in segments(labels):
-        distance = np.sum((scaled - means[start] / models.scale) ** 2, axis=1)
+        # distance in the coordinates as they stand (flow pixels, image intensities: the PCA keeps both), not
+        # in units of each coordinate's spread, where the many small coordinates outvote the few that shape
+        # the mouth and every phone picks the same middling prototype
+        distance = np.sum((prototypes - means[start]) ** 2, axis=1)
         out[start:stop] = prototypes[np.argmin(distance)]
     return out

@@ -101,10 +101,37 @@ def test_training_lowers_the_error_on_held_out_sentences(models):
     test = smooth_corpus(seed=8, sentences=6)
     import dataclasses
     badly_set = dataclasses.replace(models, smoothness=50.0)
-    trained, report = trajectory.train(badly_set, tune, validation=test, iterations=60)
-    assert report["loss_after"] < report["loss_before"]
-    assert report["validation_after"] < report["validation_before"]
-    assert trained.smoothness < 50.0
+    for per_dimension in (True, False):
+        trained, report = trajectory.train(badly_set, tune, validation=test, iterations=60,
+                                           per_dimension=per_dimension)
+        assert report["loss_after"] < report["loss_before"]
+        assert report["validation_after"] < report["validation_before"]
+        assert np.shape(trained.smoothness) == ((DIMENSIONS,) if per_dimension else ())
+        assert np.all(np.asarray(trained.smoothness) < 50.0)
+
+
+def test_per_dimension_smoothness_gradient_matches_finite_differences(models):
+    corpus = smooth_corpus(seed=6, sentences=3)
+    log_lam = np.log([0.3, 2.0, 0.05])
+    loss, gradient, _ = trajectory.trajectory_loss(models, corpus, log_lam)
+    assert gradient.shape == (DIMENSIONS,)
+    step = 1e-5
+    for k in range(DIMENSIONS):
+        shifted = log_lam.copy()
+        shifted[k] += step
+        plus = trajectory.trajectory_loss(models, corpus, shifted, with_gradient=False)[0]
+        shifted[k] -= 2 * step
+        minus = trajectory.trajectory_loss(models, corpus, shifted, with_gradient=False)[0]
+        np.testing.assert_allclose(gradient[k], (plus - minus) / (2 * step), rtol=1e-5, atol=1e-9)
+
+
+def test_per_dimension_smoothness_solves_each_dimension_with_its_own(models):
+    labels = labels_of([("SIL", 3), ("AA", 4), ("M", 2), ("IY", 5), ("SIL", 3)])
+    lam = np.array([0.01, 1.0, 30.0])
+    together = trajectory.synthesize_trajectory(models, labels, smoothness=lam)
+    for k in range(DIMENSIONS):
+        alone = trajectory.synthesize_trajectory(models, labels, smoothness=lam[k])
+        np.testing.assert_allclose(together[:, k], alone[:, k], rtol=1e-12, atol=1e-12)
 
 
 def test_unseen_phoneme_backs_off_to_its_class_with_a_log_message(models, caplog):
@@ -150,9 +177,68 @@ def test_models_round_trip_through_arrays(models):
     again = trajectory.PhonemeModels.from_arrays(models.to_arrays())
     assert again.phones == models.phones and again.order == models.order
     np.testing.assert_array_equal(again.variances, models.variances)
+    import dataclasses
+    per_dimension = dataclasses.replace(models, smoothness=np.array([0.1, 2.0, 3.0]))
+    np.testing.assert_array_equal(trajectory.PhonemeModels.from_arrays(per_dimension.to_arrays()).smoothness,
+                                  [0.1, 2.0, 3.0])
 
 
 def test_utterance_ranges_split_the_corpus_at_long_silences():
     labels = labels_of([("SIL", 5), ("AA", 10), ("SIL", 12), ("M", 4), ("SIL", 3), ("IY", 6), ("SIL", 14)])
     ranges = trajectory.utterance_ranges(labels, min_silence_frames=10)
     assert ranges == [(0, 21), (21, len(labels))]
+
+
+def test_segment_cores_keep_the_middle_of_every_run():
+    labels = labels_of([("SIL", 6), ("M", 1), ("AA", 3), ("IY", 9)])
+    core = trajectory.segment_cores(labels, 0.34)
+    assert np.flatnonzero(core).tolist() == [2, 3, 6, 8, 13, 14, 15]
+
+
+def test_targets_from_segment_cores_are_not_pulled_by_the_transitions():
+    corpus = smooth_corpus(seed=2, sentences=20)
+    labels = np.concatenate([labels for labels, _ in corpus])
+    parameters = np.concatenate([z for _, z in corpus])
+    whole = trajectory.fit_phoneme_models(parameters, labels)
+    cores = trajectory.fit_phoneme_models(parameters, labels, core_fraction=0.34)
+    for phone in ("M", "AA"):
+        error_whole = np.abs(whole.lookup(phone)[0] - TARGETS[phone]).max()
+        error_cores = np.abs(cores.lookup(phone)[0] - TARGETS[phone]).max()
+        assert error_cores < error_whole
+
+
+def test_a_phone_seen_in_few_frames_leans_on_its_class():
+    labels = ["SIL"] * 4 + ["M"] * 12 + ["P"] + ["SIL"] * 4
+    parameters = np.zeros((len(labels), DIMENSIONS))
+    parameters[4:16] = [-2.0, 0.5, 0.0]
+    parameters[16] = [-1.0, 1.5, 0.0]  # one P frame, off the bilabial class
+    alone = trajectory.fit_phoneme_models(parameters, labels)
+    leaning = trajectory.fit_phoneme_models(parameters, labels, prior_frames=3)
+    bilabial = leaning.class_means[leaning.class_names.index("bilabial")]
+    p = leaning.phones.index("P")
+    np.testing.assert_allclose(leaning.means[p], (parameters[16] + 3 * bilabial) / 4)
+    assert np.all(leaning.variances[p] < alone.variances[p])  # one frame alone took the corpus's spread
+
+
+def test_closure_weight_pulls_a_short_closure_onto_its_target(models):
+    import dataclasses
+    labels = labels_of([("SIL", 4), ("AA", 6), ("M", 2), ("AA", 6), ("SIL", 4)])
+    target = models.lookup("M")[0]
+    misses = []
+    for weight in (1.0, 5.0):
+        weighted = dataclasses.replace(models, closure_weight=weight)
+        y = trajectory.synthesize_trajectory(weighted, labels, smoothness=2.0)
+        misses.append(np.abs(y[10:12] - target).max())
+    assert misses[1] < 0.7 * misses[0]
+    # the gradients still hold with the weight
+    weighted = dataclasses.replace(models, closure_weight=4.0)
+    corpus = smooth_corpus(seed=9, sentences=2)
+    log_variances = np.log(weighted.variances)
+    _, _, gradient = trajectory.trajectory_loss(weighted, corpus, np.log(0.5), log_variances)
+    p, step = weighted.phones.index("M"), 1e-5
+    shifted = log_variances.copy()
+    shifted[p, 0] += step
+    plus = trajectory.trajectory_loss(weighted, corpus, np.log(0.5), shifted, with_gradient=False)[0]
+    shifted[p, 0] -= 2 * step
+    minus = trajectory.trajectory_loss(weighted, corpus, np.log(0.5), shifted, with_gradient=False)[0]
+    np.testing.assert_allclose(gradient[p, 0], (plus - minus) / (2 * step), rtol=1e-4, atol=1e-9)

@@ -94,7 +94,8 @@ def final_targets(wildcards=None):
     targets += report_targets()
     if USING_DEMO:
         targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json",
-                                       "results/metrics/mmm.json", "results/metrics/speech.json"]
+                                       "results/metrics/mmm.json", "results/metrics/speech.json",
+                                       "results/metrics/speech_video.json"]
     return targets
 
 

@@ -86,3 +86,54 @@ rule metrics_speech_summary:
         mem_mb=200,
     script:
         "../scripts/metrics_summary.py"
+
+
+rule metrics_speech_video:
+    """The synthesized mouth of a demo held-out sentence, and the viseme-lookup baseline's, frame by frame
+    against the true render brought into the corpus's stabilized frame: mouth PSNR/SSIM, lip-landmark error,
+    /p b m/ closures, audio-video lag."""
+    input:
+        truth=f"{DEMO}/truth/heldout/{{utt}}.npz",
+        render=f"{DEMO}/heldout/{{utt}}/video.mp4",
+        stabilized="results/corpus/stabilized.mkv",
+        motion="results/corpus/head_motion.npz",
+        info="results/corpus/info.json",
+        points=CORPUS_POINTS,
+        morphable="results/mmm/morphable.npz",
+        mouth="results/speech/{utt}/mouth.mkv",
+        parameters="results/speech/{utt}/mmm_parameters.npz",
+        baseline_mouth="results/speech/{utt}/mouth_viseme_lookup.mkv",
+        baseline_parameters="results/speech/{utt}/mmm_parameters_viseme_lookup.npz",
+        face="results/speech/{utt}/face.mp4",
+    output:
+        "results/speech/{utt}/mmm_metrics.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_speech_video/{utt}.log",
+    benchmark:
+        "results/benchmarks/metrics_speech_video/{utt}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/metrics_speech_video.py"
+
+
+rule metrics_speech_video_summary:
+    """Synthesized mouth videos over the demo's held-out sentences, beside the viseme-lookup baseline."""
+    input:
+        expand("results/speech/{utt}/mmm_metrics.json", utt=HELD_OUT),
+    output:
+        "results/metrics/speech_video.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_speech_video_summary.log",
+    benchmark:
+        "results/benchmarks/metrics_speech_video_summary.tsv"
+    threads: 1
+    resources:
+        mem_mb=200,
+    script:
+        "../scripts/metrics_speech_video_summary.py"

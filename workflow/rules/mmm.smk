@@ -57,6 +57,8 @@ rule mmm_train:
     output:
         model="results/mmm/model.npz",
         metrics="results/metrics/mmm.json",
+    params:
+        trajectory=config["mmm"]["trajectory"],
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -77,15 +79,42 @@ rule synthesize_mouth:
         model="results/mmm/model.npz",
         labels="results/speech/{utt}/frame_phones.tsv",
     output:
-        "results/speech/{utt}/mouth.mkv",
+        mouth="results/speech/{utt}/mouth.mkv",
+        parameters="results/speech/{utt}/mmm_parameters.npz",
     params:
         fps=SPEECH_FPS,
+        method="trajectory",
     conda:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/synthesize_mouth/{utt}.log",
     benchmark:
         "results/benchmarks/synthesize_mouth/{utt}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/synthesize_mouth.py"
+
+
+rule synthesize_mouth_viseme_lookup:
+    """The baseline mouth video of an utterance: each phone's nearest prototype held, no trajectory model."""
+    input:
+        morphable="results/mmm/morphable.npz",
+        model="results/mmm/model.npz",
+        labels="results/speech/{utt}/frame_phones.tsv",
+    output:
+        mouth="results/speech/{utt}/mouth_viseme_lookup.mkv",
+        parameters="results/speech/{utt}/mmm_parameters_viseme_lookup.npz",
+    params:
+        fps=SPEECH_FPS,
+        method="viseme_lookup",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/synthesize_mouth_viseme_lookup/{utt}.log",
+    benchmark:
+        "results/benchmarks/synthesize_mouth_viseme_lookup/{utt}.tsv"
     threads: 1
     resources:
         mem_mb=2000,

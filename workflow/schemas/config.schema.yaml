@@ -85,6 +85,18 @@ properties:
       prototypes: {type: integer, minimum: 4, maximum: 200}
       analysis_chunks: {type: integer, minimum: 1, maximum: 1024}
       analysis_prior: {type: number, exclusiveMinimum: 0}
+      trajectory:
+        type: object
+        additionalProperties: false
+        properties:
+          order: {enum: [1, 2]}
+          core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
+          prior_frames: {type: number, minimum: 0}
+          closure_weight: {type: number, exclusiveMinimum: 0}
+          per_dimension_smoothness: {type: boolean}
+          train_variances: {type: boolean}
+          iterations: {type: integer, minimum: 0, maximum: 10000}
+          variance_pull: {type: number, minimum: 0}
   export:
     type: object
     additionalProperties: false

@@ -4,5 +4,6 @@ from talkmesh.progress import to_log
 from talkmesh.speech import train
 
 with to_log(snakemake.log[0]):
-    figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model)
+    figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model,
+                    settings=snakemake.params.trajectory)
     write_json(snakemake.output.metrics, figures)

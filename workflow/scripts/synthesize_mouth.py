@@ -1,7 +1,8 @@
-"""Snakemake adapter for the synthesize_mouth rule."""
+"""Snakemake adapter for the synthesize_mouth and synthesize_mouth_viseme_lookup rules."""
 from talkmesh.progress import to_log
 from talkmesh.speech import synthesize_mouth
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input
-    synthesize_mouth(inputs.morphable, inputs.model, inputs.labels, snakemake.params.fps, snakemake.output[0])
+    synthesize_mouth(inputs.morphable, inputs.model, inputs.labels, snakemake.params.fps, snakemake.output.mouth,
+                     parameters_path=snakemake.output.parameters, method=snakemake.params.method)

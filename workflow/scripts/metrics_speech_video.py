@@ -1,0 +1,13 @@
+"""Snakemake adapter for the metrics_speech_video rule."""
+from talkmesh.io.records import write_json
+from talkmesh.mouth_metrics import measure_utterance
+from talkmesh.progress import to_log
+
+with to_log(snakemake.log[0]):
+    inputs = snakemake.input
+    figures = measure_utterance(inputs.truth, inputs.render, inputs.stabilized, inputs.motion, inputs.info,
+                                inputs.points, inputs.morphable,
+                                {"trajectory": (inputs.mouth, inputs.parameters),
+                                 "viseme_lookup": (inputs.baseline_mouth, inputs.baseline_parameters)},
+                                face_path=inputs.face)
+    write_json(snakemake.output[0], figures)
