@@ -35,15 +35,19 @@ class Progress:
             log.info(self.message(now))
 
     def message(self, now=None):
+        """``task: done/total frames, rate frames/s, time left``; without a total (0), no time left."""
         elapsed = max((now if now is not None else self.clock()) - self.start, 1e-9)
         rate = self.done / elapsed
-        left = (self.total - self.done) / rate if rate > 0 else float("inf")
-        return (f"{self.task}: {self.done}/{self.total} frames, {rate:.1f} frames/s, "
-                f"{left:.0f} s left")
+        if self.total <= 0:
+            return f"{self.task}: {self.done} frames, {rate:.1f} frames/s"
+        left = max(self.total - self.done, 0) / rate if rate > 0 else float("inf")
+        return f"{self.task}: {self.done}/{self.total} frames, {rate:.1f} frames/s, {left:.0f} s left"
 
     def close(self):
-        elapsed = self.clock() - self.start
-        log.info(f"{self.task}: {self.done}/{self.total} frames in {elapsed:.1f} s")
+        """Log the totals: frames done, time taken and the mean rate."""
+        elapsed = max(self.clock() - self.start, 1e-9)
+        total = f"/{self.total}" if self.total > 0 else ""
+        log.info(f"{self.task}: {self.done}{total} frames in {elapsed:.1f} s ({self.done / elapsed:.1f} frames/s)")
 
 
 @contextlib.contextmanager

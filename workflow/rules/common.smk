@@ -195,7 +195,7 @@ def metric_files(wildcards=None):
     files = []
     if USING_DEMO:
         files += [f"results/metrics/{stage}.json" for stage in
-                  ("align", "stabilize", "flow", "mmm", "track", "meshik", "speech")]
+                  ("align", "stabilize", "flow", "mmm", "track", "meshik", "speech", "speech_video")]
         files += [f"results/{kind}/{name}/metrics.json" for kind in ("speech", "drive") for name in HELD_OUT]
     if config["export"]["glb"]:
         files += [f"results/{kind}/{name}/blendshape_fit.json" for kind, names in (("speech", UTTERANCES),
