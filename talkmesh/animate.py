@@ -5,16 +5,17 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from talkmesh.constraints import FeatureMapping, stabilize_points
+from talkmesh.constraints import FeatureMapping, remove_head_pose, stabilize_points
 from talkmesh.errors import InputError
+from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
 from talkmesh.meshes import check_vertex_ids, load_examples, read_vertex_ids, simplify_examples
 from talkmesh.meshik import MeshIK
-from talkmesh.progress import Progress
+from talkmesh.progress import Progress, log
 from talkmesh.stabilize import estimate_head_motion, scale_homographies
-from talkmesh.track import load_points, track_points
+from talkmesh.track import initial_points_automatic, load_points, track_points
 
 
 def prepare_examples(source, feature_vertices_path, out_path, reference=None, simplify_to=None):
@@ -45,8 +46,31 @@ def load_prepared(path):
     return read_npz(path, "rerun the meshik_prepare rule: snakemake --forcerun meshik_prepare")
 
 
+def choose_neutral_frame(points, closed_fraction=0.05):
+    """The frame whose expression the neutral mesh stands for: the first, unless its lips are apart.
+
+    A drive video may start mid-word (several GRID clips do); its first frame's open mouth would then be
+    taken for the rest pose and every later opening measured from it. If the first frame's inner lips are
+    apart by more than ``closed_fraction`` of the mouth width, the frame where they are closest is used.
+
+    Parameters
+    ----------
+    points : (T, 48, 2) float
+        Tracked points (pixels, y down).
+
+    Returns
+    -------
+    int
+    """
+    points = np.asarray(points, dtype=np.float64)
+    opening = points[:, INNER_LIP_LOWER_MIDDLE, 1] - points[:, INNER_LIP_UPPER_MIDDLE, 1]
+    width = np.linalg.norm(points[:, MOUTH_CORNERS[1]] - points[:, MOUTH_CORNERS[0]], axis=1)
+    relative = np.abs(opening) / np.maximum(width, 1e-9)
+    return 0 if relative[0] <= closed_fraction else int(np.argmin(relative))
+
+
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
-            where="the tracked points"):
+            head_pose=False, neutral_frame=0, where="the tracked points"):
     """Solve MeshIK for every frame of tracked points and write ``{frame:06d}.ply`` meshes.
 
     Parameters
@@ -54,11 +78,17 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     prepared : dict
         From :func:`load_prepared`.
     points : (T, 48, 2) float64
-        Tracked points in image pixels; frame 0 is taken as the neutral expression.
+        Tracked points in image pixels.
     out_folder : str or Path
     space : {"linear", "nonlinear"}
     constraint_weight, depth, smoothing
         As for :class:`talkmesh.meshik.MeshIK`.
+    head_pose : bool
+        The points still hold head motion: remove it with the neutral mesh's shape
+        (:func:`talkmesh.constraints.remove_head_pose`) before mapping them.
+    neutral_frame : int or None
+        The frame showing the neutral mesh's expression, where the mapping's ratios (and the head pose
+        reference) are taken; None chooses it (:func:`choose_neutral_frame`).
 
     Returns
     -------
@@ -74,7 +104,12 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
                     constraint_weight=constraint_weight, depth=depth, smoothing=smoothing)
     offsets = vertices - vertices[reference]
-    mapping = FeatureMapping.from_neutral(points[0], vertices[reference][handles])
+    if neutral_frame is None:
+        neutral_frame = choose_neutral_frame(points)
+        log.info(f"meshik {Path(out_folder).parent.name}: frame {neutral_frame} taken as the neutral expression")
+    if head_pose:
+        points = remove_head_pose(points, vertices[reference][handles], reference=neutral_frame)
+    mapping = FeatureMapping.from_neutral(points[neutral_frame], vertices[reference][handles])
     out_folder = Path(out_folder)
     out_folder.mkdir(parents=True, exist_ok=True)
     weights = []
@@ -119,7 +154,8 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
 
     The first frame's points come from ``points_path``, or are carried over from a reference frame whose
     points are known (the corpus's first frame and the user's clicks) by tracking from it to this video's
-    first frame. Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
+    first frame when the two videos have one frame size (the same camera), or else are found automatically
+    by MediaPipe Face Mesh (:func:`talkmesh.track.initial_points_automatic`, an optional extra). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
     motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
     video's size, ``flags`` and ``fb_error_px``.
     """
@@ -127,8 +163,10 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     first = next(iter(reader))[2]
     if points_path is not None:
         initial = load_points(points_path)
-    else:
+    elif reference_video is not None and next(iter(VideoReader(reference_video)))[2].shape == first.shape:
         initial = carry_points_over(reference_video, reference_points_path, first, video_path)
+    else:
+        initial = initial_points_automatic(first, where=f"the drive points of {video_path}")
     keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
     result = track_points(VideoReader(video_path), initial, corrections=keys or None, name=str(video_path))
     frames = (frame for _, _, frame in VideoReader(video_path))

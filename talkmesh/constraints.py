@@ -16,9 +16,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from talkmesh.errors import InputError
-from talkmesh.features import FACE, LEFT_EYE, MOUTH, RIGHT_EYE, feature_region
+from talkmesh.features import FACE, FEATURE_INDEX, LEFT_EYE, MOUTH, RIGHT_EYE, feature_region
 
 REGIONS = {"right_eye": RIGHT_EYE, "left_eye": LEFT_EYE, "mouth": MOUTH, "face": FACE}
+
+# Points that expressions barely move, for the head pose: eye corners, nose bridge and wings, upper cheeks.
+# The nose tip is left out: it stands furthest from the others in depth, where an affine camera is least true.
+RIGID_POINTS = tuple(FEATURE_INDEX[name] for name in (
+    "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer", "nose_bridge", "nose_right_wing",
+    "nose_left_wing", "right_cheek", "left_cheek"))
 
 
 def stabilize_points(points, homography):
@@ -40,6 +46,42 @@ def stabilize_points(points, homography):
     homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
     mapped = np.einsum("...ij,...kj->...ki", inverse, homogeneous)
     return mapped[..., :2] / mapped[..., 2:3]
+
+
+def remove_head_pose(points, neutral_feature_vertices, reference=0, rigid=RIGID_POINTS):
+    """Undo head motion with the face's 3D shape: where each point would be in the reference frame's pose.
+
+    Per frame, an affine camera ``p ~ C [X, 1]`` ((2, 4), any rotation, scale and shift under weak
+    perspective) is fitted by least squares to the ``rigid`` points and the neutral mesh's feature vertices
+    ``X``. Each point's head-frame position is then solved from its two image coordinates with its depth
+    held at the neutral vertex's (the orthographic assumption of the mapping), and projected with the
+    reference frame's camera. Unlike a homography of one face plane, this moves lips and chin, which stand
+    in front of that plane, by their own parallax when the head turns.
+
+    Parameters
+    ----------
+    points : (T, 48, 2) float
+        Tracked image points (pixels, y down).
+    neutral_feature_vertices : (48, 3) float
+        The neutral mesh's feature vertices (mesh units, y up).
+    reference : int
+        The frame whose pose the points are brought to (the neutral frame).
+    rigid : sequence of int
+        Points that expressions do not move; at least four, not all in one plane.
+
+    Returns
+    -------
+    (T, 48, 2) float64
+    """
+    points = np.asarray(points, np.float64)
+    vertices = np.asarray(neutral_feature_vertices, np.float64)
+    homogeneous = np.column_stack([vertices, np.ones(len(vertices))])                    # (48, 4)
+    rigid = list(rigid)
+    cameras = np.stack([np.linalg.lstsq(homogeneous[rigid], frame[rigid], rcond=None)[0].T for frame in points])
+    depth_part = vertices[None, :, 2:3] * cameras[:, None, :, 2] + cameras[:, None, :, 3]  # (T, 48, 2)
+    planar = np.linalg.solve(cameras[:, None, :, :2], (points - depth_part)[..., None])[..., 0]
+    head = np.concatenate([planar, np.broadcast_to(homogeneous[None, :, 2:], planar.shape[:2] + (2,))], axis=-1)
+    return head @ cameras[reference].T
 
 
 @dataclass(frozen=True)

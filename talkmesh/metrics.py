@@ -87,13 +87,50 @@ def lip_vertex_error(meshes, true_meshes, lip_ids, width):
     return float(100 * distance.max(axis=1).mean() / width)
 
 
-def mesh_metrics(meshes, true_meshes, neutral, regions):
-    """End-to-end mesh error of an animation against the truth, beside the neutral-face baseline."""
+def mean_viseme_meshes(corpus_meshes, corpus_phones, phones):
+    """The mean-viseme baseline: for each frame, the mean of the corpus meshes whose phone has its viseme.
+
+    Visemes are the 15 of :data:`talkmesh.export.VISEMES` (ARPAbet through ``ARPABET_TO_VISEME``); a viseme
+    the corpus never shows takes the mean of the silent frames.
+
+    Parameters
+    ----------
+    corpus_meshes : (C, n, 3) float
+        True meshes of the corpus frames.
+    corpus_phones, phones : (C,) and (T,) str
+        ARPAbet phone (or ``SIL``) of each corpus frame and of each frame to predict.
+
+    Returns
+    -------
+    (T, n, 3) float64
+    """
+    from talkmesh.export import ARPABET_TO_VISEME
+
+    def viseme(phone):
+        return ARPABET_TO_VISEME.get(str(phone).upper().rstrip("012"), "sil")
+
+    corpus_visemes = np.array([viseme(phone) for phone in corpus_phones])
+    means = {label: np.asarray(corpus_meshes)[corpus_visemes == label].mean(axis=0, dtype=np.float64)
+             for label in np.unique(corpus_visemes)}
+    fallback = means.get("sil", np.asarray(corpus_meshes).mean(axis=0, dtype=np.float64))
+    return np.stack([means.get(viseme(phone), fallback) for phone in phones])
+
+
+def mesh_metrics(meshes, true_meshes, neutral, regions, viseme_meshes=None):
+    """End-to-end mesh error of an animation against the truth, beside the neutral-face baseline and, when
+    ``viseme_meshes`` (T, n, 3) is given, the mean-viseme baseline (:func:`mean_viseme_meshes`)."""
     width = face_width(neutral, regions["face"])
     lips, face = regions["lips"], regions["face"]
     still = np.repeat(neutral[None], len(true_meshes), axis=0)
     mean_error = np.linalg.norm(np.asarray(meshes)[:, face] - true_meshes[:, face], axis=-1).mean()
-    return {"lip_vertex_error_percent": lip_vertex_error(meshes, true_meshes, lips, width),
-            "neutral_baseline_lip_vertex_error_percent": lip_vertex_error(still, true_meshes, lips, width),
-            "face_vertex_error_mean_percent": float(100 * mean_error / width),
-            "face_width_cm": width, "frames": int(len(meshes))}
+    figures = {"lip_vertex_error_percent": lip_vertex_error(meshes, true_meshes, lips, width),
+               "neutral_baseline_lip_vertex_error_percent": lip_vertex_error(still, true_meshes, lips, width),
+               "face_vertex_error_mean_percent": float(100 * mean_error / width),
+               "face_width_cm": width, "frames": int(len(meshes))}
+    if viseme_meshes is not None:
+        figures["mean_viseme_baseline_lip_vertex_error_percent"] = lip_vertex_error(viseme_meshes, true_meshes,
+                                                                                    lips, width)
+        better = min(figures["neutral_baseline_lip_vertex_error_percent"],
+                     figures["mean_viseme_baseline_lip_vertex_error_percent"])
+        figures["lip_vertex_error_over_better_baseline"] = figures["lip_vertex_error_percent"] / better
+    return figures

@@ -86,3 +86,47 @@ def test_flat_region_or_wrong_shapes_are_input_errors(neutral):
         FeatureMapping.from_neutral(flat, neutral)
     with pytest.raises(InputError, match="feature_vertices"):
         FeatureMapping.from_neutral(points0, neutral[:40])
+
+
+def test_head_pose_is_removed_with_the_face_shape_where_a_face_plane_homography_leaves_parallax(rig, neutral):
+    from scipy.spatial.transform import Rotation
+
+    from talkmesh.constraints import remove_head_pose
+
+    def camera(yaw_deg, pitch_deg, roll_deg, shift):
+        rotation = Rotation.from_euler("yxz", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
+        flip = np.diag([40.0, -40.0])  # weak perspective, image y down
+        return np.column_stack([flip @ rotation[:2], np.array([320.0, 260.0]) + shift])
+
+    def image(cam, vertices):
+        return np.column_stack([vertices, np.ones(len(vertices))]) @ cam.T
+
+    # an expression that moves the lips in x and y only (the depth the mapping assumes), seen under head turns
+    moved = neutral.copy()
+    moved[list(MOUTH), :2] += np.random.default_rng(3).normal(0, 0.3, (len(MOUTH), 2))
+    reference = camera(0, 0, 0, (0, 0))
+    poses = [reference, camera(3, -2, 1, (8, -5)), camera(-3, 2, -2, (-6, 4))]
+    points = np.stack([image(poses[0], neutral)] + [image(cam, moved) for cam in poses[1:]])
+    stabilized = remove_head_pose(points, neutral)
+    np.testing.assert_allclose(stabilized[0], points[0], atol=1e-9)
+    np.testing.assert_allclose(stabilized[1:], np.stack([image(reference, moved)] * 2), atol=1e-6)
+    # a homography fitted to the rigid points cannot do this: the lips stand in front of their plane
+    import cv2
+
+    from talkmesh.constraints import RIGID_POINTS
+    homography, _ = cv2.findHomography(points[0, list(RIGID_POINTS)], points[1, list(RIGID_POINTS)], 0)
+    planar = stabilize_points(points[1], homography)
+    assert np.abs(planar[list(MOUTH)] - image(reference, moved)[list(MOUTH)]).max() > 0.5
+
+
+def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart():
+    from talkmesh.animate import choose_neutral_frame
+    from talkmesh.features import INNER_LIP_LOWER_MIDDLE, MOUTH_CORNERS
+
+    points = np.zeros((6, 48, 2))
+    points[:, MOUTH_CORNERS[1], 0] = 50.0  # a mouth 50 px wide
+    openings = np.array([1.0, 6.0, 0.5, 9.0, 0.2, 3.0])
+    points[:, INNER_LIP_LOWER_MIDDLE, 1] = openings
+    assert choose_neutral_frame(points) == 0  # 1 px of 50 counts as closed
+    points[0, INNER_LIP_LOWER_MIDDLE, 1] = 12.0  # the clip starts mid-word
+    assert choose_neutral_frame(points) == 4

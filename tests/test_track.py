@@ -227,3 +227,28 @@ def test_points_are_looked_for_again_where_their_support_moved_them():
     rows, starts = track._supported_starts(keyframe_points, estimate)
     row = list(rows).index(FEATURE_INDEX["lip_inner_lower_middle"])
     assert np.linalg.norm(starts[row] - moved[FEATURE_INDEX["lip_inner_lower_middle"]]) < 0.1
+
+
+@pytest.mark.data
+def test_automatic_points_on_a_grid_clip_fall_on_the_face_in_feature_order():
+    pytest.importorskip("mediapipe")
+    import os
+    from pathlib import Path
+
+    from talkmesh.io.video import VideoReader
+
+    clip = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / \
+        "video" / "grid" / "bbaf2n.mpg"
+    if not clip.is_file():
+        pytest.skip("no real data")
+    frame = next(iter(VideoReader(clip)))[2]
+    points = track.initial_points_automatic(frame)
+    name = FEATURE_INDEX
+    assert points.shape == (48, 2)
+    # the subject's right eye is on the image's left, eyes above the nose tip above the mouth above the chin
+    assert points[name["right_eye_outer"], 0] < points[name["left_eye_outer"], 0]
+    eyes_y = points[[name["right_eye_top"], name["left_eye_top"]], 1].max()
+    assert eyes_y < points[name["nose_tip"], 1] < points[name["lip_outer_upper_middle"], 1] \
+        < points[name["lip_outer_lower_middle"], 1] < points[name["chin"], 1]
+    interocular = np.linalg.norm(points[name["right_eye_outer"]] - points[name["left_eye_outer"]])
+    assert 40 < interocular < 120  # a GRID face at 360x288

@@ -28,9 +28,11 @@ rule metrics_corpus:
 
 rule metrics_animation:
     """Tracking and meshes of a demo held-out sentence (its true render driven, or its synthesized face)
-    against the true points and meshes."""
+    against the true points and meshes, beside a neutral-face and a mean-viseme baseline (each frame the mean
+    true corpus mesh of its viseme)."""
     input:
         truth=f"{DEMO}/truth/heldout/{{name}}.npz",
+        corpus_truth=f"{DEMO}/truth/corpus.npz",
         track="results/{kind}/{name}/track.npz",
         meshes="results/{kind}/{name}/meshes",
         rig=f"{DEMO}/rig",

@@ -17,8 +17,11 @@ with to_log(snakemake.log[0]):
     with np.load(snakemake.input.truth) as truth, np.load(snakemake.input.track) as track:
         frames = min(len(meshes), len(truth["vertices"]))  # speech meshes follow the alignment's length
         true_meshes = truth["vertices"][:frames].astype(np.float64)
+        phones = truth["frame_phone"][:frames]
         figures = {}
         if snakemake.wildcards.kind == "drive":  # a drive video's points are in the true render's image
             figures = metrics.track_metrics(track["points"], truth["points"])
-    figures.update(metrics.mesh_metrics(meshes[:frames], true_meshes, neutral, regions))
+    with np.load(snakemake.input.corpus_truth) as corpus:
+        viseme_meshes = metrics.mean_viseme_meshes(corpus["vertices"], corpus["frame_phone"], phones)
+    figures.update(metrics.mesh_metrics(meshes[:frames], true_meshes, neutral, regions, viseme_meshes))
     write_json(snakemake.output[0], figures)

@@ -11,8 +11,13 @@ with to_log(snakemake.log[0]):
     frames = np.array([figures["frames"] for figures in each], dtype=float)
 
     def summary(keys):
-        return {**{key: float(np.average([f[key] for f in each], weights=frames)) for key in keys},
-                "frames": int(frames.sum())}
+        figures = {**{key: float(np.average([f[key] for f in each], weights=frames)) for key in keys},
+                   "frames": int(frames.sum())}
+        if "lip_vertex_error_over_better_baseline" in figures:  # a ratio of the means, not a mean of ratios
+            figures["lip_vertex_error_over_better_baseline"] = figures["lip_vertex_error_percent"] / min(
+                figures["neutral_baseline_lip_vertex_error_percent"],
+                figures["mean_viseme_baseline_lip_vertex_error_percent"])
+        return figures
 
     mesh_keys = [key for key in each[0] if "vertex_error" in key]
     if "track" in snakemake.output.keys():
