@@ -1,4 +1,5 @@
 """Validating the workflow configuration against its JSON Schema, with messages that name the key."""
+import re
 from pathlib import Path
 
 import jsonschema
@@ -35,7 +36,19 @@ def validate_config(config, schema_path):
         where = key if error.path else "config"
         raise InputError(f"config key {where}.{unknown[0]}" if error.path else f"config key {unknown[0]}",
                          "is not a known setting", f"use one of: {', '.join(allowed)} (see config.yaml)")
+    if "propertyNames" in error.schema_path:
+        raise InputError(f"config key {key}", f"has the name {error.instance!r}, which cannot be used: each name "
+                         "becomes a folder under results/, so it holds only letters, digits, '_', '.' and '-' and "
+                         "starts with a letter or digit (no '/', no '..', no absolute path)",
+                         f"rename it, for example to {_safe_name(error.instance)!r}")
     if error.validator == "required":
         raise InputError(f"config key {key}", error.message, "add it (see config.yaml for the defaults)")
     raise InputError(f"config key {key}", f"has the value {error.instance!r}: {error.message}",
                      f"give a value that fits {Path(schema_path).name} (see config.yaml for an example)")
+
+
+def _safe_name(name):
+    """A usable name close to ``name``: its last path part, other characters replaced by '_'."""
+    cleaned = re.sub(r"[^A-Za-z0-9_.-]", "_", str(name).replace("\\", "/").rstrip("/").split("/")[-1])
+    cleaned = cleaned.lstrip("._-")
+    return cleaned or "name1"

@@ -84,7 +84,8 @@ class MorphableModel:
     mouth_box : (4,) int64
         ``x0, y0, x1, y1`` of the crop in the stabilized analysis-size frame.
     info : dict
-        How the model was built (settings, timings); JSON-serializable.
+        How the model was built (settings, sizes, warp-back errors); JSON-serializable, and the same
+        for the same corpus and settings (no timings), so rebuilt models are byte-identical.
     """
 
     prototype_frames: np.ndarray
@@ -438,10 +439,12 @@ def build_model(mouth_frames, flows, n_prototypes=46, train_frames=None, mouth_b
             "selection_components": int(coordinates.shape[1]), "neighbours": int(neighbours),
             "edge_power": float(edge_power), "flow_method": flow_method, "seed": int(seed),
             "path_lengths": [len(paths[frame]) - 1 for frame in prototype_frames[1:]],
-            "warp_back_error_grey": [round(255 * e, 3) for e in errors], "timings_s": timings,
+            "warp_back_error_grey": [round(255 * e, 3) for e in errors],
             "flow_kinds": {kind: kinds.count(kind) for kind in set(kinds)}}
+    # timings go to the log, not into the model: the same corpus must give the same model bytes
     log.info(f"mmm build: {n_prototypes} prototypes from {int(train.sum())} frames, flows "
-             f"{info['flow_kinds']}, {timings['total_s']:.1f} s")
+             f"{info['flow_kinds']}, {timings['total_s']:.1f} s ("
+             + ", ".join(f"{name} {seconds:.1f}" for name, seconds in timings.items() if name != "total_s") + ")")
     box = np.asarray(mouth_box if mouth_box is not None else [0, 0, width, height], dtype=np.int64)
     return MorphableModel(
         prototype_frames=np.asarray(prototype_frames, np.int64), prototype_images=prototype_images,

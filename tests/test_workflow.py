@@ -9,14 +9,7 @@ from talkmesh.io.ply import read_ply
 from talkmesh.io.video import VideoReader, probe
 
 
-@pytest.fixture(scope="module")
-def tiny_run(repo_root, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("tiny")
-    command = ["snakemake", "all", "-s", str(repo_root / "Snakefile"), "--directory", str(folder), "--cores", "2",
-               "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
-    assert result.returncode == 0, result.stderr[-3000:]
-    return folder / "results"
+# tiny_run (the workflow on the tiny preset, run once per test session) is in conftest.py
 
 
 def test_demo_rig_is_written_as_example_meshes(tiny_run):

@@ -23,6 +23,8 @@ from talkmesh.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+MAX_FRAME_SIZE = (7680, 4320)  # 8K UHD: larger frames are refused before a frame is decoded
+MAX_FRAME_PIXELS = MAX_FRAME_SIZE[0] * MAX_FRAME_SIZE[1]
 _NTSC_RATES = (Fraction(24000, 1001), Fraction(30000, 1001), Fraction(60000, 1001))
 _BITEXACT = ["-map_metadata", "-1", "-fflags", "+bitexact", "-flags:v", "+bitexact", "-flags:a", "+bitexact"]
 _STREAM_LINE = re.compile(r"Stream #\d+:\d+.*?: (Video|Audio): (\w+)(.*)")
@@ -215,6 +217,11 @@ class VideoReader:
             if info["video"] is None or not info["video"]["frames"]:
                 raise InputError(path, "has no video frames (empty, truncated, or audio only)",
                                  "give a complete video file with a picture stream")
+            width, height = info["video"]["width"], info["video"]["height"]
+            if width * height > MAX_FRAME_PIXELS:
+                raise InputError(path, f"has {width}x{height} frames, more than the {MAX_FRAME_SIZE[0]}x"
+                                       f"{MAX_FRAME_SIZE[1]} (8K) talkmesh reads",
+                                 "scale it down first, e.g. ffmpeg -i in.mp4 -vf scale=1920:-2 out.mp4")
             _check_complete(path, info)
             capture = cv2.VideoCapture(str(path))
             ok, first = capture.read() if capture.isOpened() else (False, None)

@@ -82,6 +82,8 @@ rule report_metrics:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/report_metrics.log",
+    benchmark:
+        "results/benchmarks/report_metrics.tsv"
     threads: 1
     resources:
         mem_mb=300,
@@ -102,6 +104,8 @@ rule figure_benchmarks:
         "../envs/talkmesh.yaml"
     log:
         "results/logs/figure_benchmarks.log",
+    benchmark:
+        "results/benchmarks/figure_benchmarks.tsv"
     threads: 1
     resources:
         mem_mb=500,

@@ -64,7 +64,7 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      size: {type: array, items: {type: integer, minimum: 32, multipleOf: 2}, minItems: 2, maxItems: 2}
+      size: {type: array, items: {type: integer, minimum: 32, maximum: 3840, multipleOf: 2}, minItems: 2, maxItems: 2}
       mask:
         oneOf:
           - {type: "null"}
