@@ -97,9 +97,13 @@ def plot_mmm(morphable_path, prototypes_path, spectra_path):
     _save(figure, spectra_path)
 
 
-def plot_trajectory(model_path, labels_path, out_path, dimensions=3):
+def plot_trajectory(model_path, labels_path, out_path, parameters_path=None, dimensions=3):
     """An utterance's MMM trajectory against its per-frame phoneme targets (mean and one standard deviation),
-    the first ``dimensions`` coordinates, with the phone labels along the top (PNG)."""
+    the first ``dimensions`` coordinates, with the phone labels along the top (PNG).
+
+    ``parameters_path`` is the trajectory the mouth was synthesized from (``mmm_parameters.npz``, ``parameters
+    (T, d)``); without it the trajectory is synthesized here from the phoneme models.
+    """
     from talkmesh import trajectory
     from talkmesh.corpus import read_frame_labels
 
@@ -107,7 +111,11 @@ def plot_trajectory(model_path, labels_path, out_path, dimensions=3):
     with np.load(model_path) as arrays:
         models = trajectory.PhonemeModels.from_arrays(arrays, source=str(model_path))
     labels = read_frame_labels(labels_path)
-    path = trajectory.synthesize_trajectory(models, labels)
+    if parameters_path is not None:
+        with np.load(parameters_path) as written:
+            path = np.asarray(written["parameters"], dtype=np.float64)
+    else:
+        path = trajectory.synthesize_trajectory(models, labels)
     means, variances, _ = models.targets(labels)
     count = min(dimensions, path.shape[1])
     figure, axes = plt.subplots(count, 1, figsize=(10, 1.6 * count + 0.6), sharex=True, squeeze=False)

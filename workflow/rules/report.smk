@@ -31,6 +31,7 @@ rule figure_speech:
         textgrid="results/speech/{utt}/alignment.TextGrid",
         labels="results/speech/{utt}/frame_phones.tsv",
         model="results/mmm/model.npz",
+        parameters="results/speech/{utt}/mmm_parameters.npz",
     output:
         alignment=report("results/report/speech/{utt}/alignment.png", caption="../report/alignment.rst",
                          category="1 Speech", subcategory="alignment", labels={"utterance": "{utt}"}),

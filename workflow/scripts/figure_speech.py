@@ -5,4 +5,4 @@ from talkmesh.progress import to_log
 with to_log(snakemake.log[0]):
     inputs, output = snakemake.input, snakemake.output
     plot_alignment(inputs.audio, inputs.textgrid, output.alignment)
-    plot_trajectory(inputs.model, inputs.labels, output.trajectory)
+    plot_trajectory(inputs.model, inputs.labels, output.trajectory, parameters_path=inputs.parameters)
