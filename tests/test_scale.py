@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-# What a run writes that is about the run, not its results: timings, logs, Snakemake's own bookkeeping.
-NOT_RESULTS = ("logs", "benchmarks")
+# What a run writes about the run itself, not its results: the job logs, the per-job benchmark files, and the
+# report's figure drawn from those timings.
+NOT_RESULTS = ("logs", "benchmarks", "report/benchmarks.png")
 
 
 def result_digests(results):
@@ -17,7 +18,7 @@ def result_digests(results):
     digests = {}
     for path in sorted(results.rglob("*")):
         relative = path.relative_to(results)
-        if path.is_file() and relative.parts[0] not in NOT_RESULTS:
+        if path.is_file() and relative.parts[0] not in NOT_RESULTS and str(relative) not in NOT_RESULTS:
             digests[str(relative)] = hashlib.sha256(path.read_bytes()).hexdigest()
     return digests
 
