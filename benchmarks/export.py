@@ -3,7 +3,8 @@
 The case is the demo rig (seed 0, about 4,000 vertices, ARKit-named expressions) animated for 100 frames at
 29.97 fps by a smooth random walk of its weights, plus a small smooth non-blendshape deformation so the fit
 has a residual as on MeshIK output. Frames are written as PLY first; every export reads them from the folder,
-as the workflow does. Validator runs (USD's UsdValidation, the Khronos glTF-Validator) are timed once.
+as the workflow does. Validator runs (USD's UsdValidation, the Khronos glTF-Validator) are timed once, and, when
+Blender's Python is installed (tools/blender), the .blend and FBX Blender makes of the .glb.
 
 Run: python -m benchmarks.run export  ->  prints the figures and writes results/benchmarks/export.json
 """
@@ -51,6 +52,7 @@ def timed(function, *args, **kwargs):
 
 
 def main():
+    from talkmesh.blender import build_blend, find_blender_python
     from talkmesh.export import fit_blend_weights, summarize_fit_error, write_arkit_csv
     from talkmesh.io.audio import write_wav
     from talkmesh.io.gltf import find_validator, validate_glb, write_glb
@@ -88,6 +90,14 @@ def main():
             report, glb_validate_s = timed(validate_glb, work / "face.glb")
             figures.update(glb_validate_s=round(glb_validate_s, 2), glb_validation_errors=report["numErrors"],
                            glb_validation_warnings=report["numWarnings"])
+        if find_blender_python() is not None:  # Blender's start (a few seconds) is part of each figure
+            _, blend_s = timed(build_blend, work / "face.glb", float(FPS), blend_path=work / "face.blend",
+                               audio_path=audio)
+            _, fbx_s = timed(build_blend, work / "face.glb", float(FPS), fbx_path=work / "face.fbx")
+            figures.update(blend_s=round(blend_s, 2), blend_ms_per_frame=round(1000 * blend_s / FRAMES, 2),
+                           fbx_s=round(fbx_s, 2), fbx_ms_per_frame=round(1000 * fbx_s / FRAMES, 2),
+                           blend_mb=round((work / "face.blend").stat().st_size / 2 ** 20, 2),
+                           fbx_mb=round((work / "face.fbx").stat().st_size / 2 ** 20, 2))
     return write_result("export", figures)
 
 
