@@ -164,15 +164,18 @@ def test_blender_imports_the_glb_within_its_fit_error(tiny_run, blender_python):
 def test_blend_and_fbx_rules_make_files_blender_opens(repo_root, tiny_run, blender_python, tmp_path):
     from talkmesh.blender import blender_to_rig, inspect_in_blender
 
-    folder = tiny_run / "speech/heldout01"
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run.parent, run, symlinks=True)  # the shared run stays as it is; times are kept
+    folder = run / "results/speech/heldout01"
     settings = tmp_path / "blender.yaml"
     settings.write_text(f"export: {{blend: true, fbx: true, blender_python: '{blender_python}'}}\n")
     result = subprocess.run(["snakemake", "results/speech/heldout01/animation.blend",
                              "results/speech/heldout01/animation.fbx",
-                             "-s", str(repo_root / "Snakefile"), "--directory", str(tiny_run.parent), "--cores", "2",
+                             "-s", str(repo_root / "Snakefile"), "--directory", str(run), "--cores", "2",
                              "--configfile", str(repo_root / "tests/config/tiny.yaml"), str(settings)],
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
+    assert "rule export_glb" not in result.stdout + result.stderr  # Blender starts from the run's .glb
     plys = sorted((folder / "meshes").glob("*.ply"))
     with np.load(folder / "blendshape_weights.npz") as fitted:
         fit_error_cm = fitted["fit_error_max"]
