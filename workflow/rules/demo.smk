@@ -44,7 +44,7 @@ rule demo_record_corpus:
         "results/benchmarks/demo_record_corpus.tsv"
     threads: 1
     resources:
-        mem_mb=1500 + int(60 * config["demo"]["seconds"]),
+        mem_mb=1000 + int(4 * config["demo"]["seconds"]),  # peak 2.4 GB measured at 600 s (benchmarks/long_corpus.py)
     script:
         "../scripts/demo_record.py"
 
