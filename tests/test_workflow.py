@@ -204,8 +204,10 @@ def test_a_trajectory_edit_reruns_training_and_synthesis_not_the_corpus_analysis
 def test_synthesized_mouths_are_measured_against_the_true_renders_beside_the_baseline(tiny_run):
     for name in ("heldout01", "heldout02", "heldout03"):
         figures = json.loads((tiny_run / f"speech/{name}/mmm_metrics.json").read_text())
-        assert figures["frames"] == VideoReader(tiny_run / f"speech/{name}/mouth.mkv").frame_count
-        assert VideoReader(tiny_run / f"speech/{name}/mouth_viseme_lookup.mkv").frame_count == figures["frames"]
+        synthesized = VideoReader(tiny_run / f"speech/{name}/mouth.mkv").frame_count  # the alignment's length
+        assert VideoReader(tiny_run / f"speech/{name}/mouth_viseme_lookup.mkv").frame_count == synthesized
+        true_render = VideoReader(tiny_run / f"demo/heldout/{name}/video.mp4").frame_count
+        assert figures["frames"] == min(synthesized, true_render) and figures["frames"] > 0.9 * true_render
     video = json.loads((tiny_run / "metrics/speech_video.json").read_text())
     for method in ("trajectory", "viseme_lookup"):
         for measure in ("mouth_psnr_db", "mouth_ssim", "lip_landmark_error_percent", "closures_closed_fraction",
