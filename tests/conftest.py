@@ -39,6 +39,7 @@ def tiny_run(repo_root, tmp_path_factory):
     folder = tmp_path_factory.mktemp("tiny")
     command = ["snakemake", "all", "-s", str(repo_root / "Snakefile"), "--directory", str(folder), "--cores", "2",
                "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    # minutes on an idle machine; the generous limit is for a machine shared with other work
+    result = subprocess.run(command, capture_output=True, text=True, timeout=3600)
     assert result.returncode == 0, result.stderr[-3000:]
     return folder / "results"

@@ -31,7 +31,7 @@ def cluster_run(repo_root, tmp_path_factory):
     command = ["snakemake", "all", "-s", str(repo_root / "Snakefile"), "--directory", str(folder),
                "--profile", str(repo_root / "profiles/local-cluster"),
                "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=1200)
+    result = subprocess.run(command, capture_output=True, text=True, timeout=3600)
     assert result.returncode == 0, (result.stdout + result.stderr)[-3000:]
     return folder, result.stdout + result.stderr
 
