@@ -34,12 +34,18 @@ def run_copy(tiny_run, tmp_path):
     return copy
 
 
+def start_forced_meshik(repo_root, folder, **popen):
+    """Snakemake rebuilding one drive clip's meshes (its old ones removed first), in the background."""
+    command = ["snakemake", TARGET_MESHES, "--forcerun", "meshik", "-s", str(repo_root / "Snakefile"),
+               "--directory", str(folder), "--cores", "1", "--configfile", str(repo_root / "tests/config/tiny.yaml")]
+    return subprocess.Popen(command, **popen)
+
+
 def test_a_job_killed_mid_way_is_not_taken_as_finished_and_rerun_incomplete_recovers(repo_root, tiny_run, run_copy):
     meshes = run_copy / TARGET_MESHES
     expected = folder_digests(tiny_run.parent / TARGET_MESHES)
-    command = ["snakemake", TARGET_MESHES, "--forcerun", "meshik", "-s", str(repo_root / "Snakefile"),
-               "--directory", str(run_copy), "--cores", "1", "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    job = start_forced_meshik(repo_root, run_copy, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     deadline = time.monotonic() + 300
     # mid-way: the forced job has removed the old meshes and written some, not all, of the new ones
     while time.monotonic() < deadline and job.poll() is None:
@@ -75,9 +81,7 @@ def test_a_job_process_killed_mid_way_fails_its_job_and_leaves_no_output(repo_ro
 
     meshes = run_copy / TARGET_MESHES
     expected = folder_digests(tiny_run.parent / TARGET_MESHES)
-    command = ["snakemake", TARGET_MESHES, "--forcerun", "meshik", "-s", str(repo_root / "Snakefile"),
-               "--directory", str(run_copy), "--cores", "1", "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    job = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    job = start_forced_meshik(repo_root, run_copy, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline, killed = time.monotonic() + 300, False
     while time.monotonic() < deadline and job.poll() is None and not killed:
         written = len(list(meshes.glob("*.ply"))) if meshes.is_dir() else 0
