@@ -153,7 +153,8 @@ def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
     track = json.loads((tiny_run / "metrics/track.json").read_text())
     assert track["point_error_mean_px"] < 5.0  # measured 2.1 px at this preset's 320x240
     meshik = json.loads((tiny_run / "metrics/meshik.json").read_text())
-    assert np.isfinite(meshik["lip_vertex_error_percent"])
+    assert meshik["lip_vertex_error_percent"] < meshik["neutral_baseline_lip_vertex_error_percent"]
+    assert np.isfinite(meshik["mean_viseme_baseline_lip_vertex_error_percent"])
 
 
 def test_speech_path_gives_a_face_video_and_one_mesh_per_frame(tiny_run):
