@@ -151,7 +151,7 @@ def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
         with np.load(tiny_run / f"drive/{name}/track.npz") as track:
             assert track["points"].shape == (frame_count, 48, 2)
     track = json.loads((tiny_run / "metrics/track.json").read_text())
-    assert track["point_error_mean_px"] < 5.0  # measured 2.1 px at this preset's 320x240
+    assert track["point_error_mean_px"] < 5.0  # measured 0.79 px at this preset's 320x240
     meshik = json.loads((tiny_run / "metrics/meshik.json").read_text())
     assert meshik["lip_vertex_error_percent"] < meshik["neutral_baseline_lip_vertex_error_percent"]
     assert np.isfinite(meshik["mean_viseme_baseline_lip_vertex_error_percent"])
