@@ -249,15 +249,17 @@ def check_corrections(corrections, where="tracking.corrections"):
 # MediaPipe Face Mesh landmark ids for the 48 points, in FEATURE_NAMES order. MediaPipe's contour points are
 # not the anatomical definitions of a rig's feature vertices, so each id is the face-mesh landmark (irises
 # left out: they move with the gaze) that fell nearest the rig's projected feature vertex on ten frames of the
-# demo corpus. On the demo's held-out renders they lie 6.0 px (2.8% of the inter-ocular distance) from the
-# true points, where a first anatomical guess (outer contour for the jaw, nose tip 1, wings 129/358) was 12.0.
+# demo corpus, except the left cheek, which takes the mirror (352) of the right cheek's landmark (the nearest
+# was 454, at the temple on a real face). On the demo's held-out renders they lie 6.0 px (2.8% of the
+# inter-ocular distance) from the true points, where a first anatomical guess (outer contour for the jaw, nose
+# tip 1, wings 129/358) was 12.0.
 MEDIAPIPE_LANDMARKS = (
     130, 159, 173, 145, 398, 386, 359, 374,                  # eyes
     46, 223, 55, 285, 296, 276,                              # brows
     168, 4, 220, 440,                                        # nose
     61, 39, 0, 11, 267, 269, 292, 405, 314, 17, 84, 181,     # outer lips
     61, 81, 13, 311, 308, 403, 14, 178,                      # inner lips
-    123, 138, 169, 140, 175, 369, 365, 288, 454, 200,        # jaw, cheeks, below the lower lip
+    123, 138, 169, 140, 175, 369, 365, 288, 352, 200,        # jaw, cheeks, below the lower lip
 )
 assert len(MEDIAPIPE_LANDMARKS) == POINT_COUNT
 
