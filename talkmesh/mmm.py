@@ -440,7 +440,8 @@ def build_model(mouth_frames, flows, n_prototypes=46, train_frames=None, mouth_b
             "edge_power": float(edge_power), "flow_method": flow_method, "seed": int(seed),
             "path_lengths": [len(paths[frame]) - 1 for frame in prototype_frames[1:]],
             "warp_back_error_grey": [round(255 * e, 3) for e in errors],
-            "flow_kinds": {kind: kinds.count(kind) for kind in set(kinds)}}
+            # sorted: a set's order differs from process to process (string hashing), and so would the model's bytes
+            "flow_kinds": {kind: kinds.count(kind) for kind in sorted(set(kinds))}}
     # timings go to the log, not into the model: the same corpus must give the same model bytes
     log.info(f"mmm build: {n_prototypes} prototypes from {int(train.sum())} frames, flows "
              f"{info['flow_kinds']}, {timings['total_s']:.1f} s ("
