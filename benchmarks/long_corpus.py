@@ -43,29 +43,31 @@ def run_workflow(folder, seconds, cores):
     return time.monotonic() - start, code
 
 
-def declared_memory(folder):
-    """Declared mem_mb of every job, from a dry run of the finished folder with everything forced."""
+def planned_jobs(folder):
+    """From a dry run of the folder with everything forced: ({benchmark file: rule}, {rule: declared mem_mb})."""
     result = subprocess.run(["snakemake", "all", "-n", "-F", "-s", str(ROOT / "Snakefile"), "--directory", str(folder),
                              "--cores", "2", "--configfile", str(folder / "long.yaml")], capture_output=True, text=True)
-    declared, rule = {}, None
+    rules, declared, rule = {}, {}, None
     for line in result.stdout.splitlines():
         words = line.strip().split()
-        if words[:1] in (["rule"], ["localrule"]) and words[1].endswith(":"):
+        if words[:1] in (["rule"], ["localrule"]) and len(words) == 2 and words[1].endswith(":"):
             rule = words[1][:-1]
+        elif words[:1] == ["benchmark:"] and rule:
+            rules[words[1]] = rule
         elif words[:1] == ["resources:"] and rule:
             for item in line.split("resources:")[1].split(","):
                 key, _, value = item.strip().partition("=")
                 if key == "mem_mb":
                     declared[rule] = max(declared.get(rule, 0), int(value))
-    return declared
+    return rules, declared
 
 
-def stage_figures(folder):
+def stage_figures(folder, rules):
     """Per rule: jobs, summed and longest wall time (s), and peak memory (MiB) over its jobs."""
     stages = {}
     for path in sorted((folder / "results" / "benchmarks").rglob("*.tsv")):
-        relative = path.relative_to(folder / "results" / "benchmarks")
-        rule = relative.parts[0].removesuffix(".tsv")
+        relative = str(path.relative_to(folder))
+        rule = rules.get(relative, Path(relative).parts[2].removesuffix(".tsv"))
         with open(path) as stream:
             rows = list(csv.DictReader(stream, delimiter="\t"))
         for row in rows[-1:]:  # the last attempt is the one that produced the output
@@ -92,8 +94,8 @@ def main(argv=None):
         figures.update(total_wall_s=round(wall_s, 1), snakemake_exit_code=code)
     with open(args.folder / "results" / "corpus" / "info.json") as stream:
         figures["corpus_frames"] = json.load(stream)["frame_count"]
-    stages = stage_figures(args.folder)
-    declared = declared_memory(args.folder)
+    rules, declared = planned_jobs(args.folder)
+    stages = stage_figures(args.folder, rules)
     for rule, stage in stages.items():
         stage["declared_mem_mb"] = declared.get(rule)
     figures["stages"] = dict(sorted(stages.items(), key=lambda item: -item[1]["wall_s_sum"]))
