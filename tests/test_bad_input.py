@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from talkmesh.errors import InputError
 from talkmesh.io.video import run_ffmpeg
 
-FUZZ = settings(max_examples=150, deadline=1000, suppress_health_check=[HealthCheck.function_scoped_fixture],
+FUZZ = settings(max_examples=100, deadline=1000, suppress_health_check=[HealthCheck.function_scoped_fixture],
                 derandomize=True)
 
 

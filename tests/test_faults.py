@@ -75,6 +75,7 @@ def test_a_job_killed_mid_way_is_not_taken_as_finished_and_rerun_incomplete_reco
     assert folder_digests(meshes) == expected  # the same meshes as the uninterrupted run, byte for byte
 
 
+@pytest.mark.slow  # the must-hold kill case is the test above; this one adds a second full meshik job
 def test_a_job_process_killed_mid_way_fails_its_job_and_leaves_no_output(repo_root, tiny_run, run_copy):
     """The job alone killed (by the OOM killer, or a cluster's time limit): Snakemake removes its output."""
     import psutil
