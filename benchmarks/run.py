@@ -19,6 +19,7 @@ def main(names):
         module = importlib.import_module(f"benchmarks.{name}")
         if not hasattr(module, "main"):
             raise SystemExit(f"benchmarks/{name}.py has no main(); run it as a script instead")
+        sys.argv = [str(HERE / f"{name}.py")]  # benchmark names are not options of the benchmark's own parser
         module.main()
 
 
