@@ -14,12 +14,17 @@ meshes:
 tracking:
   points: null       # the 48 points on the corpus reference frame; null uses results/demo/points.json
   corrections: {}    # keyframe corrections per video name: {name: {frame: [[x, y] x 48]}}
+  field_of_view_deg: 30  # horizontal field of view of the camera of the drive videos (the demo's studio camera: 30); null: affine camera
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
+  weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
   smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
+  drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
+    constraint_weight: 1     # their tracked points are close to the truth: handles held firmly
+    weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}

@@ -5,7 +5,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from talkmesh.constraints import FeatureMapping, remove_head_pose, stabilize_points
+from talkmesh.constraints import FeatureMapping, PerspectiveHead, remove_head_pose, stabilize_points
 from talkmesh.errors import InputError
 from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.io.ply import write_ply
@@ -70,7 +70,7 @@ def choose_neutral_frame(points, closed_fraction=0.05):
 
 
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
-            head_pose=False, neutral_frame=0, where="the tracked points"):
+            weight_bounds=None, head_pose=False, camera=None, neutral_frame=0, where="the tracked points"):
     """Solve MeshIK for every frame of tracked points and write ``{frame:06d}.ply`` meshes.
 
     Parameters
@@ -81,11 +81,16 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         Tracked points in image pixels.
     out_folder : str or Path
     space : {"linear", "nonlinear"}
-    constraint_weight, depth, smoothing
+    constraint_weight, depth, smoothing, weight_bounds
         As for :class:`talkmesh.meshik.MeshIK`.
     head_pose : bool
-        The points still hold head motion: remove it with the neutral mesh's shape
-        (:func:`talkmesh.constraints.remove_head_pose`) before mapping them.
+        The points still hold head motion: remove it with the neutral mesh's shape before mapping them.
+    camera : (3, 3) float, optional
+        The video camera's intrinsics (:func:`talkmesh.constraints.camera_matrix`). With ``head_pose``, the
+        head's pose is then found in perspective (:class:`talkmesh.constraints.PerspectiveHead`) and each
+        frame is solved twice: once with the handles' neutral depths, then with the depths the first solve
+        gave, so that motion towards the camera is not taken for motion across it. Without it, an affine
+        camera (:func:`talkmesh.constraints.remove_head_pose`).
     neutral_frame : int or None
         The frame showing the neutral mesh's expression, where the mapping's ratios (and the head pose
         reference) are taken; None chooses it (:func:`choose_neutral_frame`).
@@ -102,20 +107,36 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     reference = int(prepared["reference"])
     solved, solved_faces, solved_handles = _handle_components(len(vertices[0]), faces, handles)
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
-                    constraint_weight=constraint_weight, depth=depth, smoothing=smoothing)
+                    constraint_weight=constraint_weight, depth=depth, smoothing=smoothing,
+                    weight_bounds=weight_bounds)
     offsets = vertices - vertices[reference]
     if neutral_frame is None:
         neutral_frame = choose_neutral_frame(points)
         log.info(f"meshik {Path(out_folder).parent.name}: frame {neutral_frame} taken as the neutral expression")
-    if head_pose:
-        points = remove_head_pose(points, vertices[reference][handles], reference=neutral_frame)
-    mapping = FeatureMapping.from_neutral(points[neutral_frame], vertices[reference][handles])
+    neutral_handles = vertices[reference][handles]
+    perspective = PerspectiveHead(points, neutral_handles, camera) if head_pose and camera is not None else None
+    if perspective is not None:
+        # head-frame x, y written like image points (y down), so that one mapping serves both cases
+        def head_points(frame, handle_depths):
+            return perspective.head_xy(frame, handle_depths) * [1.0, -1.0]
+
+        mapping = FeatureMapping.from_neutral(head_points(neutral_frame, neutral_handles[:, 2]), neutral_handles)
+    else:
+        if head_pose:
+            points = remove_head_pose(points, neutral_handles, reference=neutral_frame)
+        mapping = FeatureMapping.from_neutral(points[neutral_frame], neutral_handles)
     out_folder = Path(out_folder)
     out_folder.mkdir(parents=True, exist_ok=True)
     weights = []
     progress = Progress(f"meshik {out_folder.parent.name}", len(points))
     for frame, frame_points in enumerate(points):
-        solution = solver.solve(mapping.targets(frame_points))
+        if perspective is None:
+            solution = solver.solve(mapping.targets(frame_points))
+        else:
+            previous = solver.weights.copy()
+            solution = solver.solve(mapping.targets(head_points(frame, neutral_handles[:, 2])))
+            solver.reset(previous)  # the second pass starts, and is smoothed, from the previous frame too
+            solution = solver.solve(mapping.targets(head_points(frame, solution[solved_handles, 2])))
         frame_weights = np.array(solver.weights, dtype=np.float64)
         # parts no handle reaches (eyeballs, teeth, tongue) follow the example blend of the solved weights
         blend = frame_weights.copy()
@@ -157,7 +178,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     first frame when the two videos have one frame size (the same camera), or else are found automatically
     by MediaPipe Face Mesh (:func:`talkmesh.track.initial_points_automatic`, an optional extra). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
     motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
-    video's size, ``flags`` and ``fb_error_px``.
+    video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size`` (width, height).
     """
     reader = VideoReader(video_path)
     first = next(iter(reader))[2]
@@ -175,7 +196,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     homographies = scale_homographies(motion.homographies, analysis_size, reader.size)
     write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
                          "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
-                         "fps": np.float64(reader.fps)})
+                         "fps": np.float64(reader.fps), "image_size": np.asarray(reader.size, np.int64)})
 
 
 def carry_points_over(reference_video, reference_points_path, frame, video_path):
@@ -207,4 +228,5 @@ def track_synthesized(face_path, out_path, points_path, info_path):
     result = track_points(reader, initial, name=str(face_path))
     write_npz(out_path, {"points": result.points, "stabilized_points": result.points,
                          "homographies": np.repeat(np.eye(3)[None], len(result.points), axis=0),
-                         "flags": result.flags, "fb_error_px": result.fb_error_px, "fps": np.float64(reader.fps)})
+                         "flags": result.flags, "fb_error_px": result.fb_error_px, "fps": np.float64(reader.fps),
+                         "image_size": np.asarray(reader.size, np.int64)})

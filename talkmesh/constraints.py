@@ -84,6 +84,91 @@ def remove_head_pose(points, neutral_feature_vertices, reference=0, rigid=RIGID_
     return head @ cameras[reference].T
 
 
+def camera_matrix(field_of_view_deg, size):
+    """Pinhole intrinsics (3, 3) of a camera with square pixels and the principal point at the frame's centre.
+
+    Parameters
+    ----------
+    field_of_view_deg : float
+        Horizontal field of view, degrees (a lens's focal length f on a sensor of width w: 2 atan(w / 2f)).
+    size : (int, int)
+        Frame width and height, pixels.
+    """
+    width, height = (float(value) for value in size)
+    if not 0 < field_of_view_deg < 180:
+        raise InputError("tracking.field_of_view_deg", f"is {field_of_view_deg!r}",
+                         "give the camera's horizontal field of view in degrees (0 to 180), or null")
+    focal = (width / 2) / np.tan(np.radians(field_of_view_deg) / 2)
+    return np.array([[focal, 0.0, (width - 1) / 2], [0.0, focal, (height - 1) / 2], [0.0, 0.0, 1.0]])
+
+
+class PerspectiveHead:
+    """The head's pose in every frame under a pinhole camera, and image points taken back into the head frame.
+
+    Per frame, the rotation and translation that project the neutral mesh's ``rigid`` feature vertices onto
+    the tracked points (``cv2.solvePnP``, iterated from the previous frame's pose). A point is taken back to
+    the head frame by intersecting its viewing ray with the plane of a given head-frame depth, so a lip that
+    moves towards or away from the camera (the chin as the jaw opens, lips in a pucker) no longer shows as an
+    x,y motion, which an affine camera cannot tell apart: the depths come from the solved mesh
+    (:func:`talkmesh.animate.animate` solves twice).
+
+    Parameters
+    ----------
+    points : (T, 48, 2) float
+        Tracked image points (pixels, y down).
+    neutral_feature_vertices : (48, 3) float
+        The neutral mesh's feature vertices (mesh units, y up, +z towards the camera).
+    camera : (3, 3) float
+        Intrinsics, e.g. from :func:`camera_matrix`.
+    rigid : sequence of int
+        Points that expressions do not move; at least four, not all in one plane.
+
+    Attributes
+    ----------
+    rotations : (T, 3, 3) float64
+    translations : (T, 3) float64
+        ``pixel ~ camera @ (rotations[t] @ X + translations[t])`` for head-frame X.
+    """
+
+    def __init__(self, points, neutral_feature_vertices, camera, rigid=RIGID_POINTS):
+        import cv2
+
+        self.points = np.asarray(points, np.float64)
+        self.camera = np.asarray(camera, np.float64)
+        vertices = np.asarray(neutral_feature_vertices, np.float64)
+        rigid = list(rigid)
+        rotations, translations = [], []
+        rotation_vector = translation = None
+        for frame in self.points:
+            if rotation_vector is None:
+                _, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
+                                                               flags=cv2.SOLVEPNP_SQPNP)
+            _, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
+                                                           rotation_vector.copy(), translation.copy(),
+                                                           useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+            rotations.append(cv2.Rodrigues(rotation_vector)[0])
+            translations.append(translation[:, 0].copy())
+        self.rotations, self.translations = np.stack(rotations), np.stack(translations)
+
+    def head_xy(self, frame, depth):
+        """Head-frame x, y of one frame's points at head-frame depths ``depth`` (48,). Returns (48, 2) float64.
+
+        With ``M = K R`` and ``m = K t``, a point at pixel (u, v) and depth z satisfies
+        ``u (M_3 . X + m_3) = M_1 . X + m_1`` and likewise for v: two linear equations in x and y.
+        """
+        pixels = self.points[frame]
+        projection = self.camera @ self.rotations[frame]
+        offset = self.camera @ self.translations[frame]
+        depth = np.asarray(depth, np.float64)
+        system = np.empty((len(pixels), 2, 2))
+        right_side = np.empty((len(pixels), 2))
+        for axis in range(2):
+            system[:, axis] = projection[axis, :2] - pixels[:, axis, None] * projection[2, :2]
+            right_side[:, axis] = (pixels[:, axis] * (projection[2, 2] * depth + offset[2])
+                                   - projection[axis, 2] * depth - offset[axis])
+        return np.linalg.solve(system, right_side[..., None])[..., 0]
+
+
 @dataclass(frozen=True)
 class FeatureMapping:
     """Image-to-mesh mapping of the 48 feature points, fixed on the neutral frame.

@@ -82,6 +82,12 @@ class MeshIK:
     area_weighted : bool
         Weight each triangle's gradient error by its reference area, which makes the energy independent of
         how finely a region is meshed. Sumner et al. weight triangles equally.
+    weight_bounds : (float, float), optional
+        ``(lower, upper)`` bounds on every example weight but the rest pose's, e.g. ``(0, 1)`` for a
+        blendshape set, whose expressions mix with weights in [0, 1]. Each solve then minimizes over the box
+        (an active-set method on the k x k system). Unbounded (None, Sumner et al.'s) weights can cancel
+        one expression against another; with noisy or x,y-only targets that moves the lips in depth where
+        no handle sees it. Bounds need ``lower <= 0 <= upper``, so that the rest pose is allowed.
 
     Attributes
     ----------
@@ -93,7 +99,7 @@ class MeshIK:
 
     def __init__(self, examples, faces, handles, reference=0, space="nonlinear", *, constraint_weight=None,
                  depth="blend", smoothing=0.0, regularization=1e-4, max_iterations=20, tolerance=5e-4,
-                 area_weighted=False):
+                 area_weighted=False, weight_bounds=None):
         self.examples = _check_examples(examples, reference)
         self.faces = np.asarray(faces, dtype=np.int64)
         self.reference = int(reference)
@@ -113,6 +119,7 @@ class MeshIK:
         self.max_iterations, self.smoothing = int(max_iterations), float(smoothing)
         self.regularization = float(regularization)
         self.tolerance_distance = tolerance * np.linalg.norm(np.ptp(rest, axis=0))
+        self._lower, self._upper = _weight_box(weight_bounds, len(self.examples), self.reference)
 
         vertex_count, face_count = rest.shape[0], len(self.faces)
         self._vertex_count, self._face_count = vertex_count, face_count
@@ -259,16 +266,19 @@ class MeshIK:
             # Per frame: weights from inputs [targets, 1] through "to_weights", vertices from [inputs, weights].
             maps.append(_LinearMap(to_weights=reduced[target_count + 1:, :target_count + 1],
                                    to_vertices=system.vertices(solved, handle_values)))
-        return np.linalg.inv(schur), maps
+        return schur, np.linalg.inv(schur), maps
 
     def _solve_linear(self, mode, targets):
-        inverse_schur, maps = mode.linear_maps
+        schur, inverse_schur, maps = mode.linear_maps
         block_inputs = [np.append(targets[:, block.target_column] if block.target_column is not None
                                   else np.zeros(0), 1.0) for block in mode.blocks]
         right_side = self._smoothing_weight * self.weights + self._prior @ self._rest_weights
         for block_map, block_input in zip(maps, block_inputs):
             right_side = right_side - block_map.to_weights @ block_input
-        self.weights = inverse_schur @ right_side
+        weights = inverse_schur @ right_side
+        if self._lower is not None and ((weights < self._lower).any() or (weights > self._upper).any()):
+            weights = _box_minimum(schur, right_side, self._lower, self._upper, self.weights)
+        self.weights = weights
         self.iterations = 1
         vertices = np.empty((self._vertex_count, 3))
         for block, block_map, block_input in zip(mode.blocks, maps, block_inputs):
@@ -280,6 +290,8 @@ class MeshIK:
         inputs = [block.inputs(targets) for block in mode.blocks]
         previous_weights = self.weights.copy()
         weights, step = self.weights.copy(), np.zeros(k)
+        if self._lower is not None:
+            weights = np.clip(weights, self._lower, self._upper)
         best_objective, best_weights = np.inf, weights
         # The returned vertices are off the optimum by about the next step, which Gauss-Newton shrinks by a
         # ratio learnt from the previous solves' consecutive steps: stop when that predicted step is small.
@@ -298,8 +310,10 @@ class MeshIK:
                 continue
             best_objective, best_weights = objective, weights
             schur = reduced[1:, 1:] + self._smoothing_weight * np.eye(k) + self._prior
-            step = -np.linalg.solve(schur, reduced[1:, 0] + self._smoothing_weight * smoothing_residual
-                                    + self._prior @ rest_residual)
+            gradient = reduced[1:, 0] + self._smoothing_weight * smoothing_residual + self._prior @ rest_residual
+            step = -np.linalg.solve(schur, gradient)
+            if self._lower is not None:
+                step = _box_minimum(schur, -gradient, self._lower - weights, self._upper - weights, np.zeros(k))
             step_vertices = displacement @ step
             weights = weights + step
             step_size = np.sqrt(np.max(np.sum(step_vertices ** 2, axis=1)))
@@ -546,6 +560,88 @@ def linear_blend(examples, handles, targets, reference=0, regularization=1e-6):
     normal += regularization * max(np.trace(normal) / len(normal), np.finfo(float).tiny) * np.eye(len(normal))
     weights = np.linalg.solve(normal, design.T @ offsets)
     return rest + np.tensordot(weights, changes, axes=1), weights
+
+
+def _weight_box(weight_bounds, example_count, reference):
+    """Per-weight lower and upper bounds (k,) for ``weight_bounds``, the rest pose's unbounded; (None, None)."""
+    if weight_bounds is None:
+        return None, None
+    try:
+        lower, upper = (float(value) for value in weight_bounds)
+    except (TypeError, ValueError):
+        raise InputError("MeshIK weight_bounds", f"is {weight_bounds!r}", "give [lower, upper], or null") from None
+    if not lower <= 0.0 <= upper or lower == upper:
+        raise InputError("MeshIK weight_bounds", f"is [{lower:g}, {upper:g}]",
+                         "give lower <= 0 <= upper (the rest pose has every other weight 0), e.g. [0, 1]")
+    lowers, uppers = np.full(example_count, lower), np.full(example_count, upper)
+    lowers[reference], uppers[reference] = -np.inf, np.inf
+    return lowers, uppers
+
+
+@numba.njit(cache=True)
+def _box_minimum(matrix, right_side, lower, upper, start):
+    """Minimize ``w^T A w / 2 - b^T w`` over ``lower <= w <= upper`` (A positive definite), by active sets.
+
+    Each round solves the free weights' system with the others held at their bounds; a weight that would
+    leave its box stops the step at the bound and joins the held set, and when the step is whole, the held
+    weight whose gradient most wants back inside is freed. The objective falls every round, so no set
+    repeats and the loop ends at the box's optimum.
+
+    Parameters
+    ----------
+    matrix : (k, k) float64
+    right_side : (k,) float64
+    lower, upper : (k,) float64
+        May be infinite.
+    start : (k,) float64
+        Clipped into the box to start from (the previous solve's weights).
+
+    Returns
+    -------
+    (k,) float64
+    """
+    count = len(right_side)
+    weights = np.minimum(np.maximum(start, lower), upper)
+    held = np.zeros(count, np.int64)  # -1 at the lower bound, 1 at the upper, 0 free
+    for i in range(count):
+        if weights[i] <= lower[i]:
+            held[i] = -1
+        elif weights[i] >= upper[i]:
+            held[i] = 1
+    tolerance = 1e-12 * (1.0 + np.max(np.abs(right_side)))
+    for _ in range(10 * count + 10):
+        free = np.flatnonzero(held == 0)
+        wanted = weights.copy()
+        if len(free):
+            fixed = np.flatnonzero(held != 0)
+            local = right_side[free] - matrix[free][:, fixed] @ weights[fixed]
+            wanted[free] = np.linalg.solve(matrix[free][:, free], local)
+        fraction, blocking, side = 1.0, -1, 0
+        for i in free:
+            change = wanted[i] - weights[i]
+            if change < 0 and wanted[i] < lower[i]:
+                limit, bound = (lower[i] - weights[i]) / change, -1
+            elif change > 0 and wanted[i] > upper[i]:
+                limit, bound = (upper[i] - weights[i]) / change, 1
+            else:
+                continue
+            if limit < fraction:
+                fraction, blocking, side = limit, i, bound
+        weights = weights + fraction * (wanted - weights)
+        if blocking >= 0:
+            held[blocking] = side
+            weights[blocking] = lower[blocking] if side == -1 else upper[blocking]
+            continue
+        gradient = matrix @ weights - right_side
+        worst, release = tolerance, -1
+        for i in range(count):
+            pull = -gradient[i] if held[i] == -1 else (gradient[i] if held[i] == 1 else 0.0)
+            if pull > worst:
+                worst, release = pull, i
+        if release < 0:
+            return weights
+        held[release] = 0
+    return weights
 
 
 def _check_examples(examples, reference):

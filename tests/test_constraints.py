@@ -130,3 +130,44 @@ def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart():
     assert choose_neutral_frame(points) == 0  # 1 px of 50 counts as closed
     points[0, INNER_LIP_LOWER_MIDDLE, 1] = 12.0  # the clip starts mid-word
     assert choose_neutral_frame(points) == 4
+
+
+def test_perspective_head_finds_the_pose_and_takes_points_back_to_their_head_frame_depth(rig, neutral):
+    from scipy.spatial.transform import Rotation
+
+    from talkmesh.constraints import PerspectiveHead, camera_matrix
+
+    camera = camera_matrix(30, (640, 480))
+    flip = np.diag([1.0, -1.0, -1.0])  # the camera looks down the mesh's -z, image y down
+
+    def pose(yaw_deg, pitch_deg, shift):
+        rotation = flip @ Rotation.from_euler("yx", [yaw_deg, pitch_deg], degrees=True).as_matrix()
+        return rotation, np.array([shift[0], shift[1], 55.0])
+
+    def image(rotation, translation, vertices):
+        in_camera = vertices @ rotation.T + translation
+        pixels = in_camera @ camera.T
+        return pixels[:, :2] / pixels[:, 2:]
+
+    # the lips pushed 1.5 units towards the camera and moved across: an affine camera sees the push as x,y motion
+    moved = neutral.copy()
+    moved[list(MOUTH), 2] += 1.5
+    moved[list(MOUTH), :2] += np.random.default_rng(5).normal(0, 0.2, (len(MOUTH), 2))
+    poses = [pose(0, 0, (0, 0)), pose(3, -2, (1.0, -0.5)), pose(-2, 3, (-0.8, 0.6))]
+    points = np.stack([image(*poses[0], neutral)] + [image(*p, moved) for p in poses[1:]])
+    head = PerspectiveHead(points, neutral, camera)
+    for frame, (rotation, translation) in enumerate(poses):
+        np.testing.assert_allclose(head.rotations[frame], rotation, atol=1e-6)
+        np.testing.assert_allclose(head.translations[frame], translation, atol=1e-4)
+    np.testing.assert_allclose(head.head_xy(0, neutral[:, 2]), neutral[:, :2], atol=1e-6)
+    np.testing.assert_allclose(head.head_xy(1, moved[:, 2]), moved[:, :2], atol=1e-5)
+    # at the neutral depth, the push shows up as a false x,y motion of the lips
+    assert np.abs(head.head_xy(1, neutral[:, 2])[list(MOUTH)] - moved[list(MOUTH), :2]).max() > 0.05
+
+
+@pytest.mark.parametrize("fov", [0, 180, -5])
+def test_a_field_of_view_outside_0_to_180_degrees_is_refused(fov):
+    from talkmesh.constraints import camera_matrix
+
+    with pytest.raises(InputError, match="field_of_view_deg"):
+        camera_matrix(fov, (640, 480))

@@ -180,3 +180,49 @@ def test_weights_the_handles_cannot_tell_stay_bounded(space, columns):
     assert max_error(solved, heldout) < 0.8 * flat
     if columns == 3:
         assert max_error(solved, heldout) < 0.01 * SIZE
+
+
+def test_box_minimum_matches_a_general_bounded_optimizer():
+    from scipy.optimize import minimize
+
+    from talkmesh.meshik import _box_minimum
+
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        count = int(rng.integers(2, 30))
+        factor = rng.normal(size=(count, count))
+        matrix, right_side = factor @ factor.T + 1e-3 * np.eye(count), 3 * rng.normal(size=count)
+        lower, upper = np.zeros(count), np.ones(count)
+        lower[0], upper[0] = -np.inf, np.inf
+        weights = _box_minimum(matrix, right_side, lower, upper, rng.uniform(-1, 2, count))
+        reference = minimize(lambda w: 0.5 * w @ matrix @ w - right_side @ w, np.zeros(count),
+                             jac=lambda w: matrix @ w - right_side, method="L-BFGS-B",
+                             bounds=[(None, None)] + [(0, 1)] * (count - 1),
+                             options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 10000})
+        objective = 0.5 * weights @ matrix @ weights - right_side @ weights
+        assert objective <= reference.fun + 1e-7 * abs(reference.fun) + 1e-9
+        assert (weights[1:] >= 0).all() and (weights[1:] <= 1).all()
+
+
+@pytest.mark.parametrize("space", ["linear", "nonlinear"])
+def test_weight_bounds_keep_the_weights_in_their_box_and_change_nothing_inside_it(space):
+    half_stretch = 0.5 * (EXAMPLES[3] - VERTICES) + VERTICES
+    beyond = 2.0 * (EXAMPLES[3] - VERTICES) + VERTICES    # the stretch at twice its example
+    free = MeshIK(EXAMPLES, FACES, HANDLES, space=space)
+    loose = MeshIK(EXAMPLES, FACES, HANDLES, space=space, weight_bounds=(-0.5, 1))
+    solved = free.solve(half_stretch[HANDLES, :2])
+    assert (np.delete(free.weights, 0) > -0.5).all() and (free.weights <= 1).all()
+    np.testing.assert_allclose(loose.solve(half_stretch[HANDLES, :2]), solved, atol=1e-9 * SIZE)
+    bounded = MeshIK(EXAMPLES, FACES, HANDLES, space=space, weight_bounds=(0, 1))
+    free.reset()
+    free.solve(beyond[HANDLES])
+    bounded.solve(beyond[HANDLES])
+    assert free.weights[3] > 1.5
+    others = np.delete(bounded.weights, 0)
+    assert (others >= -1e-12).all() and (others <= 1 + 1e-12).all() and bounded.weights[3] == pytest.approx(1)
+
+
+@pytest.mark.parametrize("bounds", [(0.2, 1), (-1, -0.5), (1, 1), ("a", 1), 5])
+def test_weight_bounds_that_exclude_the_rest_pose_are_refused(bounds):
+    with pytest.raises(InputError, match="weight_bounds"):
+        MeshIK(EXAMPLES, FACES, HANDLES, weight_bounds=bounds)

@@ -75,10 +75,8 @@ rule meshik:
         meshes=directory("results/{kind}/{name}/meshes"),
         weights="results/{kind}/{name}/weights.npz",
     params:
-        space=config["meshik"]["space"],
-        constraint_weight=config["meshik"]["constraint_weight"],
-        depth=config["meshik"]["depth"],
-        smoothing=config["meshik"]["smoothing"],
+        settings=lambda wildcards: meshik_settings(wildcards.kind),
+        field_of_view_deg=config["tracking"]["field_of_view_deg"],
     conda:
         "../envs/talkmesh.yaml"
     log:

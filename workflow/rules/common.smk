@@ -122,6 +122,14 @@ def demo_drive():
 DRIVE = config["drive"] or (demo_drive() if USING_DEMO else {})
 
 
+def meshik_settings(kind):
+    """The meshik section's solver settings for one kind of input: drive videos take its ``drive`` overrides."""
+    settings = {key: value for key, value in config["meshik"].items() if key != "drive"}
+    if kind == "drive":
+        settings.update(config["meshik"].get("drive") or {})
+    return settings
+
+
 def drive_video(wildcards):
     return DRIVE[wildcards.name]["video"]
 

@@ -22,6 +22,7 @@ properties:
     additionalProperties: false
     properties:
       points: {type: ["string", "null"]}
+      field_of_view_deg: {type: ["number", "null"], exclusiveMinimum: 0, exclusiveMaximum: 180}
       corrections:
         type: object
         additionalProperties:
@@ -38,8 +39,21 @@ properties:
     properties:
       space: {enum: [linear, nonlinear]}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0}
+      weight_bounds: &weight_bounds
+        oneOf:
+          - type: "null"
+          - {type: array, items: {type: number}, minItems: 2, maxItems: 2}
       depth: {enum: [blend, free]}
       smoothing: {type: number, minimum: 0, maximum: 1}
+      drive:
+        type: ["object", "null"]
+        additionalProperties: false
+        properties:
+          space: {enum: [linear, nonlinear]}
+          constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0}
+          weight_bounds: *weight_bounds
+          depth: {enum: [blend, free]}
+          smoothing: {type: number, minimum: 0, maximum: 1}
   utterances:
     type: object
     propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}

@@ -1,0 +1,38 @@
+"""The drive path's solve over a clip: the head's pose in perspective, and the two-pass depth."""
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from talkmesh import animate as animation
+from talkmesh.constraints import camera_matrix
+from talkmesh.metrics import face_width, lip_vertex_error
+
+
+def test_a_jaw_opening_filmed_in_perspective_is_solved_better_with_the_camera_than_with_an_affine_one(rig, monkeypatch, tmp_path):
+    names = ["neutral", *rig.shape_names]
+    prepared = {"vertices": np.concatenate([rig.neutral[None], rig.neutral[None] + np.stack(list(rig.shapes.values()))]),
+                "faces": np.asarray(rig.faces, np.int64), "handles": np.asarray(rig.feature_vertices), "reference": 0}
+    jaw = names.index("jawOpen") - 1
+    weights = np.zeros((6, len(rig.shape_names)))
+    weights[:, jaw] = [0.0, 0.2, 0.4, 0.6, 0.8, 0.6]
+    truth = rig.pose_sequence(weights)
+    camera = camera_matrix(30, (640, 480))
+    flip = np.diag([1.0, -1.0, -1.0])
+    points = []
+    for frame, yaw in enumerate([0.0, 1.0, 2.0, 1.0, -1.0, -2.0]):
+        rotation = flip @ Rotation.from_euler("yx", [yaw, 0.5 * yaw], degrees=True).as_matrix()
+        in_camera = truth[frame][rig.feature_vertices] @ rotation.T + [0.2 * yaw, 0.0, 55.0]
+        pixels = in_camera @ camera.T
+        points.append(pixels[:, :2] / pixels[:, 2:])
+    written = {}
+    monkeypatch.setattr(animation, "write_ply", lambda path, vertices, faces: written.__setitem__(path.name, vertices))
+
+    def lip_error(**options):
+        written.clear()
+        animation.animate(prepared, np.stack(points), tmp_path / "meshes", constraint_weight=1.0, weight_bounds=(0, 1),
+                          head_pose=True, neutral_frame=0, **options)
+        meshes = np.stack([written[name] for name in sorted(written)])
+        return lip_vertex_error(meshes, truth, rig.regions["lips"], face_width(rig.neutral, rig.regions["face"]))
+
+    perspective, affine = lip_error(camera=camera), lip_error()
+    # measured: 0.17 against 1.11 % of the face width
+    assert perspective < 0.25 * affine, (perspective, affine)
