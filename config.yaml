@@ -23,7 +23,7 @@ meshik:
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
   smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
-    constraint_weight: 1     # their tracked points are close to the truth: handles held firmly
+    constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
@@ -53,6 +53,7 @@ mmm:
     train_variances: true           # train the phone variances along with the smoothness
     iterations: 100                 # L-BFGS iterations of the training
     variance_pull: 0.01             # pull of the trained variances towards their sample values
+    means_pull: null                # targets refitted through the smoother on the training sentences, held near the sample means by this weight in frames (null: the sample means, as in the paper)
 
 export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)
   usd: true          # animation.usdc: the meshes as time-sampled points, with the audio

@@ -132,6 +132,9 @@ def benchmark_case(name, examples, faces, handles):
     result["nonlinear_fps"], result["nonlinear_iterations_per_frame"] = time_frames(nonlinear, targets, "nonlinear")
     result["nonlinear_xy_fps"], result["nonlinear_xy_iterations_per_frame"] = time_frames(
         nonlinear, targets[..., :2], "nonlinear_xy")
+    # the drive path's settings: weights in [0, 1], firm soft handles, x,y targets
+    bounded = MeshIK(examples, faces, handles, space="linear", weight_bounds=(0, 1), constraint_weight=1.0)
+    result["linear_bounded_xy_fps"], _ = time_frames(bounded, targets[..., :2], "linear_bounded_xy")
     one_step = MeshIK(examples, faces, handles, max_iterations=1)
     result["nonlinear_one_iteration_fps"], _ = time_frames(one_step, targets, "nonlinear_one_iteration")
     result.update({f"{label}_cpu_fps": fps for label, fps in CPU_FPS.items()})

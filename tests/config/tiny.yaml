@@ -13,3 +13,7 @@ mmm:
   prototypes: 16
   analysis_chunks: 2
   analysis_prior: 1.0
+
+meshik:
+  drive:
+    constraint_weight: 0.01  # at 320x240 the tracked points are about twice as noisy per face width: soft handles
