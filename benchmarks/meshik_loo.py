@@ -276,6 +276,12 @@ def main():
                               "handles": int(len(case.handles)), "face_width": case.width,
                               "summary": summary, "harmonic_over_space_lip_ratio": lip_ratios(summary),
                               "per_expression": rows, "seconds": time.perf_counter() - start}
+        # the drive path's weight bounds: no expression may be subtracted, which leave-one-out of a blendshape
+        # set needs (mouthLeft is about minus mouthRight), so this is the harder case for the bounded solve
+        bounded = summarize(leave_one_out(case, weight_bounds=(0, 1)))
+        print(f"{case.name}, weights bounded to [0, 1]:\n{format_table(bounded)}", flush=True)
+        figures[case.name]["weights_0_to_1"] = {"summary": bounded,
+                                                "harmonic_over_space_lip_ratio": lip_ratios(bounded)}
     start = time.perf_counter()
     figures["noise_demo_rig_xy"] = noise_study(cases[0])
     figures["noise_demo_rig_xy"]["seconds"] = time.perf_counter() - start
