@@ -621,23 +621,78 @@ def _bilinear(field, x, y, channel):
 
 
 @numba.njit(cache=True, fastmath=True)
+def _rasterized_inverse(flow_field, inverse, covered):
+    """Start values of ``B``: the map ``p -> p + C(p)`` drawn triangle by triangle, each pixel it covers given
+    the point of the reference cell it comes from (barycentric, so exact for a piecewise linear map).
+
+    Where the lips part, a reference cell a pixel tall spreads over the whole mouth opening, and the Newton
+    steps from ``s - C(s)`` land on the wrong lip (the map there is far from the identity): drawing the
+    triangles finds every covered pixel's cell directly. Triangles the map turns over (folds) are skipped.
+    Fills ``inverse`` (h, w, 2) and ``covered`` (h, w) bool where some triangle covers the pixel.
+    """
+    height, width = flow_field.shape[0], flow_field.shape[1]
+    for y in range(height - 1):
+        for x in range(width - 1):
+            for triangle in range(2):
+                if triangle == 0:
+                    ax, ay, bx, by, cx, cy = x, y, x + 1, y, x, y + 1
+                else:
+                    ax, ay, bx, by, cx, cy = x + 1, y, x + 1, y + 1, x, y + 1
+                # where the corners go; the triangles above are counter-clockwise in image axes (area > 0)
+                qax, qay = ax + flow_field[ay, ax, 0], ay + flow_field[ay, ax, 1]
+                qbx, qby = bx + flow_field[by, bx, 0], by + flow_field[by, bx, 1]
+                qcx, qcy = cx + flow_field[cy, cx, 0], cy + flow_field[cy, cx, 1]
+                area = (qbx - qax) * (qcy - qay) - (qcx - qax) * (qby - qay)
+                if area <= 1e-9:
+                    continue  # folded or collapsed
+                x0 = max(int(np.ceil(min(qax, qbx, qcx))), 0)
+                x1 = min(int(np.floor(max(qax, qbx, qcx))), width - 1)
+                y0 = max(int(np.ceil(min(qay, qby, qcy))), 0)
+                y1 = min(int(np.floor(max(qay, qby, qcy))), height - 1)
+                for sy in range(y0, y1 + 1):
+                    for sx in range(x0, x1 + 1):
+                        # barycentric coordinates of (sx, sy) in the mapped triangle
+                        wb = ((sx - qax) * (qcy - qay) - (qcx - qax) * (sy - qay)) / area
+                        wc = ((qbx - qax) * (sy - qay) - (sx - qax) * (qby - qay)) / area
+                        wa = 1.0 - wb - wc
+                        if wa < -1e-6 or wb < -1e-6 or wc < -1e-6:
+                            continue
+                        inverse[sy, sx, 0] = wa * ax + wb * bx + wc * cx - sx
+                        inverse[sy, sx, 1] = wa * ay + wb * by + wc * cy - sy
+                        covered[sy, sx] = True
+
+
+@numba.njit(cache=True, fastmath=True)
 def _invert_flow(flow_field, iterations):
     """``B`` with ``s = p + C(p)`` for ``p = s + B(s)``, by damped Newton steps on ``p + C(p) - s = 0``.
 
     Newton rather than the plain fixed point ``B(s) = -C(s + B(s))``: the mouth's flows expand by up to 3-4x
-    where the lips part (``dC/dy`` > 1), where the fixed point diverges although the map is invertible.
+    where the lips part (``dC/dy`` > 1), where the fixed point diverges although the map is invertible. The
+    steps start from `_rasterized_inverse` where it covers the pixel (inside an open mouth a start at
+    ``s - C(s)`` converges to a point on the lips, up to 12 px off, and the lips' colour fills the opening),
+    else from ``s - C(s)``; the start is kept if the steps do not improve on it.
     """
     height, width = flow_field.shape[0], flow_field.shape[1]
     inverse = np.empty_like(flow_field)
+    covered = np.zeros((height, width), np.bool_)
+    start = np.zeros_like(flow_field)
+    _rasterized_inverse(flow_field, start, covered)
     step_size = 0.5
     for y in range(height):
         for x in range(width):
-            px = x - _bilinear(flow_field, x, y, 0)
-            py = y - _bilinear(flow_field, x, y, 1)
-            for _ in range(iterations):
+            if covered[y, x]:
+                px, py = x + start[y, x, 0], y + start[y, x, 1]
+            else:
+                px = x - _bilinear(flow_field, x, y, 0)
+                py = y - _bilinear(flow_field, x, y, 1)
+            best_x, best_y, best = px, py, 1e30
+            for _ in range(iterations + 1):
                 rx = px + _bilinear(flow_field, px, py, 0) - x
                 ry = py + _bilinear(flow_field, px, py, 1) - y
-                if rx * rx + ry * ry < 1e-6:
+                residual = rx * rx + ry * ry
+                if residual < best:
+                    best_x, best_y, best = px, py, residual
+                if residual < 1e-6:
                     break
                 a = 1 + (_bilinear(flow_field, px + step_size, py, 0)
                          - _bilinear(flow_field, px - step_size, py, 0)) / (2 * step_size)
@@ -655,8 +710,8 @@ def _invert_flow(flow_field, iterations):
                     dx, dy = rx, ry
                 px = min(max(px - dx, -1.0), width + 0.0)
                 py = min(max(py - dy, -1.0), height + 0.0)
-            inverse[y, x, 0] = px - x
-            inverse[y, x, 1] = py - y
+            inverse[y, x, 0] = best_x - x
+            inverse[y, x, 1] = best_y - y
     return inverse
 
 

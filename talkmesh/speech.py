@@ -41,7 +41,7 @@ def read_analysis(chunk_paths):
 
 TRAJECTORY_DEFAULTS = {"order": 2, "core_fraction": 0.34, "prior_frames": 5.0, "closure_weight": 3.0,
                        "per_dimension_smoothness": True, "train_variances": True, "iterations": 100,
-                       "variance_pull": 0.01}
+                       "variance_pull": 0.01, "means_pull": None}
 """The ``mmm.trajectory`` settings of config.yaml, as `train` takes them."""
 
 
@@ -54,7 +54,10 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         The ``mmm.trajectory`` settings (`TRAJECTORY_DEFAULTS` fills what is missing): smoothness ``order``,
         the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
         in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
-        ``train_variances``, L-BFGS ``iterations``, ``variance_pull`` (see `talkmesh.trajectory`).
+        ``train_variances``, L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
+        phone targets are refitted through the trained smoother on the training sentences
+        (`talkmesh.trajectory.fit_means`, this ridge weight in frames), then ``lam`` and the variances are
+        trained again for them (see `talkmesh.trajectory`).
 
     Returns
     -------
@@ -74,16 +77,26 @@ def train(analysis_paths, labels_path, out_path, settings=None):
     def pairs(spans):
         return [(labels[a:b], parameters[a:b]) for a, b in spans]
 
-    trained, report = trajectory.train(models, pairs(sets["tune"]), validation=pairs(sets["test"]),
-                                       iterations=settings["iterations"], variance_pull=settings["variance_pull"],
-                                       train_variances=settings["train_variances"],
-                                       per_dimension=settings["per_dimension_smoothness"])
+    def fit(start):
+        return trajectory.train(start, pairs(sets["tune"]), validation=pairs(sets["test"]),
+                                iterations=settings["iterations"], variance_pull=settings["variance_pull"],
+                                train_variances=settings["train_variances"],
+                                per_dimension=settings["per_dimension_smoothness"])
+
+    untrained = models  # the sample means at the starting smoothness, for the figures
+    trained, report = fit(models)
+    if settings["means_pull"] is not None:
+        # targets through the smoother, fitted on the sentences the sample means came from; then the smoothness
+        # and variances again, from their sample values, for the new targets
+        means = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"])).means
+        models = dataclasses.replace(models, means=means)
+        trained, report = fit(models)
     write_npz(out_path, trained.to_arrays())
     count = sum(b - a for a, b in sets["test"]) * models.dimensions
     figures = {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
                "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)),
                "trained_smoothness_median": report["smoothness_median"], "test_frames": int(masks["test"].sum())}
-    for name, candidate in (("untrained", models), ("trained", trained)):
+    for name, candidate in (("untrained", untrained), ("trained", trained)):
         loss = trajectory.trajectory_loss(candidate, pairs(sets["test"]), with_gradient=False)[0]
         figures[f"trajectory_test_nrmse_{name}"] = float(np.sqrt(loss / count))
     return figures

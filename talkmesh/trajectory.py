@@ -14,6 +14,8 @@
 - **Training** (3.8): ``log lam`` and ``log sigma2`` by L-BFGS-B on the squared error to analysed held-out
   trajectories (each dimension scaled by its corpus standard deviation), with the adjoint gradients, plus a
   small pull of ``log sigma2`` towards its sample value so few sentences cannot run the variances away.
+- **Targets through the smoother** (`fit_means`, optional): the means refitted so the synthesized training
+  trajectories match the analysed ones, since the smoothing falls short of sample-mean targets.
 - **Viseme lookup** baseline: per phone, the parameters of the prototype nearest its mean; no trajectory.
 - ``lam`` is one per dimension by default (`train`): see there why.
 """
@@ -583,6 +585,66 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
     log.info(f"trajectory training: loss {before:.4f} -> {after:.4f}, lambda median {np.median(values):.3g} "
              f"({values.min():.3g}..{values.max():.3g}), {nit} iterations")
     return trained, report
+
+
+def fit_means(models, utterances, pull=3.0):
+    """Phone targets that the trajectory synthesis carries closest to analysed sentences (least squares).
+
+    The sample means of 3.6 are where each phone's frames sit on average, but the synthesis does not reach its
+    targets: the smoothness pulls every phone towards its neighbours, so a vowel's synthesized opening falls
+    short of its corpus frames' (on the demo corpus's test sentences the synthesized inner-lip gap of the
+    widest fifth of frames was 0.82 of the analysed one). With ``lam`` and the variances fixed the trajectory
+    is linear in the means, ``y_k = A_k^-1 diag(a_k) M mu_k`` per dimension ``k`` (``M`` the frame-to-phone
+    indicator), so the means that best reproduce ``utterances`` solve one small least-squares problem per
+    dimension; they overshoot where the smoothing would undershoot. ``pull`` keeps them near the sample means
+    (a ridge term, in frames: as if each phone's sample mean were seen that many more times), so a phone
+    seen in few frames cannot run off.
+
+    Parameters
+    ----------
+    models : PhonemeModels
+        Trained (its ``smoothness`` and variances are used as they stand).
+    utterances : list of (labels (T,) str, z (T, d) float)
+        Sentences and their analysed parameters: the training sentences the means came from.
+    pull : float
+        Ridge weight towards the models' own means (> 0).
+
+    Returns
+    -------
+    PhonemeModels
+        A copy with the fitted ``means`` (classes, variances and smoothness unchanged).
+    """
+    if pull <= 0:
+        raise ValueError(f"the pull towards the sample means must be positive, got {pull}")
+    count, dimensions = models.means.shape
+    lam = models.smoothness_vector()
+    normal = np.zeros((dimensions, count, count))
+    right = np.zeros((dimensions, count))
+    for labels, z in utterances:
+        means, a, _, bands, phone_index = _system(models, labels)
+        z = np.asarray(z, np.float64)
+        known = phone_index >= 0
+        present = np.unique(phone_index[known])
+        column = np.searchsorted(present, phone_index[known])
+        rows = np.flatnonzero(known)
+        for k in range(dimensions):
+            # columns: the response of the trajectory to each present phone's mean, then to the fixed back-offs
+            rhs = np.zeros((len(labels), len(present) + 1))
+            rhs[rows, column] = a[rows, k]
+            rhs[~known, -1] = a[~known, k] * means[~known, k]
+            if bands is None:
+                response = rhs / a[:, [k]]
+            else:
+                system = lam[k] * bands
+                system[-1] = system[-1] + a[:, k]
+                response = solveh_banded(system, rhs, check_finite=False)
+            basis, offset = response[:, :-1], response[:, -1]
+            normal[k][np.ix_(present, present)] += basis.T @ basis
+            right[k, present] += basis.T @ (z[:, k] - offset)
+    fitted = np.empty_like(models.means)
+    for k in range(dimensions):
+        fitted[:, k] = np.linalg.solve(normal[k] + pull * np.eye(count), right[k] + pull * models.means[:, k])
+    return dataclasses.replace(models, means=fitted)
 
 
 # ---------------------------------------------------------------------------------------------------------

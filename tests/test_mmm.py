@@ -156,3 +156,30 @@ def test_paste_mouth_puts_the_crop_in_its_box():
     crop = np.ones((10, 20, 3), np.float32)
     out = mmm.paste_mouth(frame, crop, (5, 8, 25, 18))
     assert out[8:18, 5:25].min() == 255 and out.sum() == 255 * 10 * 20 * 3
+
+
+def opening_flow(gap, width=WIDTH, height=HEIGHT, line=HEIGHT / 2, softness=0.6):
+    """(h, w, 2) flow parting a closed lip line ``gap`` px: rows above the line go up, rows below go down, the
+    change packed into about a pixel at the line (an expansion of ``gap`` there, as where real lips part)."""
+    y, x = np.mgrid[0:height, 0:width].astype(np.float32)
+    envelope = np.exp(-((x - width / 2) / (width / 3)) ** 2)
+    part = np.tanh((y - line) / softness)  # -1 above, +1 below, steep at the line
+    flow_field = np.zeros((height, width, 2), np.float32)
+    flow_field[..., 1] = 0.5 * gap * envelope * part
+    return flow_field
+
+
+@pytest.mark.parametrize("gap", [2.0, 8.0, 14.0])
+def test_flow_inversion_finds_the_lip_line_a_parted_mouth_comes_from(gap):
+    # inside the opening, s = p + C(p) comes from a thin band at the lip line: a Newton start at s - C(s)
+    # lands on one lip and stays there (residuals of several pixels, and the lips' colour fills the mouth)
+    flow_field = opening_flow(gap)
+    inverse = mmm._invert_flow(flow_field, 10)
+    y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
+    px, py = x + inverse[..., 0], y + inverse[..., 1]
+    back_x = px + cv2.remap(flow_field[..., 0], px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    back_y = py + cv2.remap(flow_field[..., 1], px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    residual = np.hypot(back_x - x, back_y - y)
+    inner = (slice(3, HEIGHT - 3), slice(3, WIDTH - 3))  # the map leaves the image at its top and bottom edges
+    assert np.percentile(residual[inner], 99) < 0.05, np.percentile(residual[inner], [50, 99, 100])
+    assert residual[inner].max() < 0.5

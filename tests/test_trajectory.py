@@ -242,3 +242,24 @@ def test_closure_weight_pulls_a_short_closure_onto_its_target(models):
     shifted[p, 0] -= 2 * step
     minus = trajectory.trajectory_loss(weighted, corpus, np.log(0.5), shifted, with_gradient=False)[0]
     np.testing.assert_allclose(gradient[p, 0], (plus - minus) / (2 * step), rtol=1e-4, atol=1e-9)
+
+
+def test_means_fitted_through_the_smoother_reproduce_sentences_better_than_sample_means():
+    # strongly smoothed sentences with short phones: the sample means sit where the frames are, but the
+    # synthesis at the trained smoothness falls short of them; targets fitted through it overshoot to compensate
+    corpus = smooth_corpus(seed=3, sentences=16)
+    train, held_out = corpus[:10], corpus[10:]
+    labels = np.concatenate([labels for labels, _ in train])
+    models = trajectory.fit_phoneme_models(np.concatenate([z for _, z in train]), labels, smoothness=2.0)
+    fitted = trajectory.fit_means(models, train, pull=1.0)
+    assert fitted.means.shape == models.means.shape
+    loss = {name: trajectory.trajectory_loss(m, held_out, with_gradient=False)[0]
+            for name, m in (("sample", models), ("fitted", fitted))}
+    assert loss["fitted"] < 0.7 * loss["sample"], loss
+    # the open vowel's target moves away from silence (overshoot), not towards it
+    aa = models.phones.index("AA")
+    assert np.abs(fitted.means[aa]).sum() > np.abs(models.means[aa]).sum()
+    # a huge pull keeps the sample means
+    np.testing.assert_allclose(trajectory.fit_means(models, train, pull=1e9).means, models.means, atol=1e-6)
+    with pytest.raises(ValueError, match="positive"):
+        trajectory.fit_means(models, train, pull=0.0)

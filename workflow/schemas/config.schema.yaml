@@ -111,6 +111,7 @@ properties:
           train_variances: {type: boolean}
           iterations: {type: integer, minimum: 0, maximum: 10000}
           variance_pull: {type: number, minimum: 0}
+          means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
   export:
     type: object
     additionalProperties: false
