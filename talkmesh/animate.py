@@ -114,7 +114,8 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         neutral_frame = choose_neutral_frame(points)
         log.info(f"meshik {Path(out_folder).parent.name}: frame {neutral_frame} taken as the neutral expression")
     neutral_handles = vertices[reference][handles]
-    perspective = PerspectiveHead(points, neutral_handles, camera) if head_pose and camera is not None else None
+    perspective = PerspectiveHead(points, neutral_handles, camera, where=where) if head_pose and camera is not None \
+        else None
     if perspective is not None:
         # head-frame x, y written like image points (y down), so that one mapping serves both cases
         def head_points(frame, handle_depths):

@@ -122,6 +122,8 @@ class PerspectiveHead:
         Intrinsics, e.g. from :func:`camera_matrix`.
     rigid : sequence of int
         Points that expressions do not move; at least four, not all in one plane.
+    where : str
+        What the points came from, for the message when no pose fits the first frame.
 
     Attributes
     ----------
@@ -130,7 +132,7 @@ class PerspectiveHead:
         ``pixel ~ camera @ (rotations[t] @ X + translations[t])`` for head-frame X.
     """
 
-    def __init__(self, points, neutral_feature_vertices, camera, rigid=RIGID_POINTS):
+    def __init__(self, points, neutral_feature_vertices, camera, rigid=RIGID_POINTS, where="the tracked points"):
         import cv2
 
         self.points = np.asarray(points, np.float64)
@@ -141,11 +143,25 @@ class PerspectiveHead:
         rotation_vector = translation = None
         for frame in self.points:
             if rotation_vector is None:
-                _, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
-                                                               flags=cv2.SOLVEPNP_SQPNP)
-            _, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
-                                                           rotation_vector.copy(), translation.copy(),
-                                                           useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+                try:
+                    found, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera,
+                                                                       None, flags=cv2.SOLVEPNP_SQPNP)
+                except cv2.error:  # degenerate points: OpenCV asserts
+                    found = False
+                if not found or translation[2, 0] <= 0:
+                    raise InputError(where, "gives no head pose in its first frame: the rigid points (eye corners, "
+                                            "nose, cheeks) do not fit the neutral mesh's in any pose in front "
+                                            "of the camera",
+                                     "check the first frame's points and the camera's field of view "
+                                     "(tracking.field_of_view_deg), or set it to null for an affine camera")
+            try:
+                found, refined, moved = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
+                                                     rotation_vector.copy(), translation.copy(),
+                                                     useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
+            except cv2.error:
+                found = False
+            if found and moved[2, 0] > 0:  # otherwise the head keeps the previous frame's pose
+                rotation_vector, translation = refined, moved
             rotations.append(cv2.Rodrigues(rotation_vector)[0])
             translations.append(translation[:, 0].copy())
         self.rotations, self.translations = np.stack(rotations), np.stack(translations)

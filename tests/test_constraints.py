@@ -171,3 +171,12 @@ def test_a_field_of_view_outside_0_to_180_degrees_is_refused(fov):
 
     with pytest.raises(InputError, match="field_of_view_deg"):
         camera_matrix(fov, (640, 480))
+
+
+def test_points_no_head_pose_fits_are_refused_with_the_file_named(neutral):
+    from talkmesh.constraints import PerspectiveHead, camera_matrix
+
+    # the rigid points all on one spot: no pose in front of the camera makes the face that small
+    points = np.full((2, 48, 2), 100.0)
+    with pytest.raises(InputError, match="drive/clip/track.npz.*field_of_view_deg"):
+        PerspectiveHead(points, neutral, camera_matrix(30, (640, 480)), where="drive/clip/track.npz")
