@@ -14,7 +14,7 @@ meshes:
 tracking:
   points: null       # the 48 points on the corpus reference frame; null uses results/demo/points.json
   corrections: {}    # keyframe corrections per video name: {name: {frame: [[x, y] x 48]}}
-  field_of_view_deg: 30  # horizontal field of view of the camera of the drive videos (the demo's studio camera: 30); null: affine camera
+  field_of_view_deg: auto  # horizontal field of view of the drive videos' camera, degrees; auto: estimated from the rigid points when the mesh is the filmed face, else an affine camera; null: affine camera
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear

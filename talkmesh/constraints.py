@@ -102,6 +102,57 @@ def camera_matrix(field_of_view_deg, size):
     return np.array([[focal, 0.0, (width - 1) / 2], [0.0, focal, (height - 1) / 2], [0.0, 0.0, 1.0]])
 
 
+def estimate_field_of_view(points, neutral_feature_vertices, size, rigid=RIGID_POINTS, frame_count=30,
+                           candidates_deg=np.arange(8.0, 90.1, 2.0)):
+    """The camera's horizontal field of view that best explains the rigid points, or None when they do not tell.
+
+    For each candidate, the head pose of ``frame_count`` frames spread over the clip is found by PnP and the
+    rigid points' reprojection error summed. When the neutral mesh is the filmed face (the demo, or an actor
+    scanned for the examples) the error has a clear minimum at the true field of view; on another person's
+    face the mesh's rigid points do not fit exactly and the error only falls as the view widens. A minimum
+    inside the range that is under 0.7 of the error at both ends is taken (refined by a parabola through
+    its neighbours); otherwise None, and the caller keeps an affine camera.
+
+    Parameters
+    ----------
+    points : (T, 48, 2) float
+    neutral_feature_vertices : (48, 3) float
+    size : (int, int)
+        Frame width and height, pixels.
+
+    Returns
+    -------
+    float or None
+        Degrees.
+    """
+    import cv2
+
+    points = np.asarray(points, np.float64)
+    vertices = np.asarray(neutral_feature_vertices, np.float64)[list(rigid)]
+    chosen = np.unique(np.linspace(0, len(points) - 1, min(frame_count, len(points))).astype(int))
+    frames = np.ascontiguousarray(points[chosen][:, list(rigid)])  # OpenCV wants each (r, 2) frame contiguous
+    errors = []
+    for candidate in candidates_deg:
+        camera, total = camera_matrix(candidate, size), 0.0
+        for frame in frames:
+            try:
+                _, rotation, translation = cv2.solvePnP(vertices, frame, camera, None, flags=cv2.SOLVEPNP_SQPNP)
+                _, rotation, translation = cv2.solvePnP(vertices, frame, camera, None, rotation, translation, True,
+                                                        cv2.SOLVEPNP_ITERATIVE)
+            except cv2.error:
+                return None
+            projected = cv2.projectPoints(vertices, rotation, translation, camera, None)[0][:, 0]
+            total += float(np.sum((projected - frame) ** 2))
+        errors.append(total)
+    errors = np.asarray(errors)
+    best = int(np.argmin(errors))
+    if best in (0, len(errors) - 1) or errors[best] >= 0.7 * min(errors[0], errors[-1]):
+        return None
+    before, at, after = errors[best - 1:best + 2]
+    shift = 0.5 * (before - after) / max(before - 2 * at + after, np.finfo(float).tiny)
+    return float(candidates_deg[best] + np.clip(shift, -1, 1) * (candidates_deg[1] - candidates_deg[0]))
+
+
 class PerspectiveHead:
     """The head's pose in every frame under a pinhole camera, and image points taken back into the head frame.
 

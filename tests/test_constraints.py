@@ -180,3 +180,20 @@ def test_points_no_head_pose_fits_are_refused_with_the_file_named(neutral):
     points = np.full((2, 48, 2), 100.0)
     with pytest.raises(InputError, match="drive/clip/track.npz.*field_of_view_deg"):
         PerspectiveHead(points, neutral, camera_matrix(30, (640, 480)), where="drive/clip/track.npz")
+
+
+def test_the_field_of_view_is_estimated_when_the_mesh_is_the_filmed_face(rig, neutral):
+    from scipy.spatial.transform import Rotation
+
+    from talkmesh.constraints import camera_matrix, estimate_field_of_view
+
+    camera = camera_matrix(40, (640, 480))
+    rng = np.random.default_rng(2)
+    frames = []
+    for yaw, pitch in rng.uniform(-3, 3, (12, 2)):
+        rotation = np.diag([1.0, -1.0, -1.0]) @ Rotation.from_euler("yx", [yaw, pitch], degrees=True).as_matrix()
+        pixels = (neutral @ rotation.T + [0.0, 0.0, 40.0]) @ camera.T
+        frames.append(pixels[:, :2] / pixels[:, 2:] + rng.normal(0, 0.2, (48, 2)))
+    assert estimate_field_of_view(np.stack(frames), neutral, (640, 480)) == pytest.approx(40, abs=2)
+    # points that no pose of this mesh explains at any field of view
+    assert estimate_field_of_view(np.full((3, 48, 2), 50.0), neutral, (640, 480)) is None

@@ -22,7 +22,10 @@ properties:
     additionalProperties: false
     properties:
       points: {type: ["string", "null"]}
-      field_of_view_deg: {type: ["number", "null"], exclusiveMinimum: 0, exclusiveMaximum: 180}
+      field_of_view_deg:
+        oneOf:
+          - {enum: [auto, null]}
+          - {type: number, exclusiveMinimum: 0, exclusiveMaximum: 180}
       corrections:
         type: object
         additionalProperties:
