@@ -252,3 +252,59 @@ def test_automatic_points_on_a_grid_clip_fall_on_the_face_in_feature_order():
         < points[name["lip_outer_lower_middle"], 1] < points[name["chin"], 1]
     interocular = np.linalg.norm(points[name["right_eye_outer"]] - points[name["left_eye_outer"]])
     assert 40 < interocular < 120  # a GRID face at 360x288
+
+
+def _mouth_layout():
+    """48 points of a frontal face at 640x480 (the demo's first frame, rounded): eyes, brows, nose, lips."""
+    points = np.zeros((48, 2))
+    points[:8] = [(245, 230), (262, 222), (280, 230), (262, 236), (350, 230), (368, 222), (385, 230), (368, 236)]
+    points[8:14] = [(240, 205), (262, 198), (285, 203), (345, 203), (368, 198), (390, 205)]
+    points[14:18] = [(315, 235), (315, 290), (298, 292), (332, 292)]
+    points[18:30] = [(258, 340), (270, 330), (290, 324), (312, 324), (334, 324), (354, 330), (366, 340),
+                     (354, 352), (334, 359), (312, 361), (290, 359), (270, 352)]
+    points[30:38] = [(262, 340), (285, 338), (312, 338), (340, 338), (362, 340), (340, 341), (312, 340), (285, 341)]
+    points[38:48] = [(220, 300), (225, 350), (240, 390), (275, 420), (312, 430), (350, 420), (385, 390),
+                     (400, 350), (405, 300), (312, 380)]
+    return points
+
+
+def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
+    keyframe_points = _mouth_layout()
+    # the head turns 3 degrees, zooms 2 % and shifts; the mouth opens by 9 px (the lower lip and jaw drop)
+    angle = np.radians(3.0)
+    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    opened = keyframe_points.copy()
+    opened[[25, 26, 27, 28, 29, 35, 36, 37, 40, 41, 42, 43, 44, 47]] += (0.0, 9.0)
+    moved = opened @ linear.T + (6.0, -4.0)
+    prior = track._ShapePrior(keyframe_points, moved, 0.025)
+    refined = np.ones(48, bool)
+    rows, places, limits = prior.inner(moved, refined, 2.0)
+    assert sorted(rows.tolist()) == [31, 32, 33, 35, 36, 37]
+    np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # the true layout keeps every prior
+    rows, places = prior.corners(moved)
+    np.testing.assert_allclose(places, moved[rows], atol=1e-6)
+    assert np.isclose(prior.limit, 0.025 * 1.02 * 108)  # the mouth is 108 px wide at the keyframe
+    np.testing.assert_allclose(limits, prior.limit)
+    # the tracker showed the lips apart while they are sealed: the lower inner middle 12 px below its lip
+    wrong = moved.copy()
+    wrong[FEATURE_INDEX["lip_inner_lower_middle"]] += linear @ (0.0, 12.0)
+    rows, places, _ = prior.inner(wrong, refined, 2.0)
+    row = list(rows).index(FEATURE_INDEX["lip_inner_lower_middle"])
+    assert np.linalg.norm(places[row] - moved[FEATURE_INDEX["lip_inner_lower_middle"]]) < 1e-6
+    # an outer lip its alignment did not confirm allows twice the distance
+    refined[[26, 27, 28]] = False
+    _, _, limits = prior.inner(wrong, refined, 2.0)
+    assert np.isclose(limits[row], 2 * prior.limit)
+
+
+def test_shape_prior_keeps_a_studio_render_closer_to_the_truth(studio_take):
+    frames, truth = studio_take
+    with_prior = track.track_points(frames, truth[0])
+    without = track.track_points(frames, truth[0], shape_tolerance=0)
+    mouth = list(range(18, 38))
+    error, plain = errors(with_prior, truth)[:, mouth], errors(without, truth)[:, mouth]
+    print(f"mouth error with the shape prior {error.mean():.3f} px (max {error.max():.2f}), "
+          f"without {plain.mean():.3f} px (max {plain.max():.2f})")
+    # measured 0.282 px against 0.312 px, the same worst point (6.68 px)
+    assert error.mean() < plain.mean() and error.max() <= plain.max() + 0.25
+    assert not (without.flags & track.PRIOR).any()
