@@ -53,7 +53,7 @@ mmm:
     train_variances: true           # train the phone variances along with the smoothness
     iterations: 100                 # L-BFGS iterations of the training
     variance_pull: 0.01             # pull of the trained variances towards their sample values
-    means_pull: null                # targets refitted through the smoother on the training sentences, held near the sample means by this weight in frames (null: the sample means, as in the paper)
+    means_pull: 3                   # phone targets refitted through the trained smoother on the training sentences, held near the sample means by this weight in frames (null: the sample means, as in the paper)
 
 export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)
   usd: true          # animation.usdc: the meshes as time-sampled points, with the audio

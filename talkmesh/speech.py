@@ -41,7 +41,7 @@ def read_analysis(chunk_paths):
 
 TRAJECTORY_DEFAULTS = {"order": 2, "core_fraction": 0.34, "prior_frames": 5.0, "closure_weight": 3.0,
                        "per_dimension_smoothness": True, "train_variances": True, "iterations": 100,
-                       "variance_pull": 0.01, "means_pull": None}
+                       "variance_pull": 0.01, "means_pull": 3.0}
 """The ``mmm.trajectory`` settings of config.yaml, as `train` takes them."""
 
 
@@ -88,8 +88,8 @@ def train(analysis_paths, labels_path, out_path, settings=None):
     if settings["means_pull"] is not None:
         # targets through the smoother, fitted on the sentences the sample means came from; then the smoothness
         # and variances again, from their sample values, for the new targets
-        means = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"])).means
-        models = dataclasses.replace(models, means=means)
+        refit = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"]))
+        models = dataclasses.replace(models, means=refit.means, sample_means=refit.sample_means)
         trained, report = fit(models)
     write_npz(out_path, trained.to_arrays())
     count = sum(b - a for a, b in sets["test"]) * models.dimensions

@@ -161,6 +161,9 @@ class PhonemeModels:
     closure_weight : float
         Factor on the data term of /p b m/ frames: the lips must meet there, however short the closure, where
         smoothing alone lets a two-frame closure between open vowels stay ajar.
+    sample_means : (n, d) float64 or None
+        The phones' sample means when `fit_means` has replaced ``means`` (the viseme-lookup baseline keeps
+        using them: it has no smoother to overshoot for).
     """
 
     phones: list
@@ -174,6 +177,7 @@ class PhonemeModels:
     smoothness: float = 1.0
     order: int = 2
     closure_weight: float = 1.0
+    sample_means: np.ndarray = None
 
     @property
     def dimensions(self):
@@ -226,7 +230,8 @@ class PhonemeModels:
 
     def to_arrays(self, prefix="phoneme_"):
         """Arrays for an npz (alongside the MMM), keys starting with ``prefix``."""
-        return {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}means": self.means,
+        extra = {} if self.sample_means is None else {f"{prefix}sample_means": self.sample_means}
+        return extra | {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}means": self.means,
                 f"{prefix}variances": self.variances, f"{prefix}counts": self.counts,
                 f"{prefix}class_names": np.asarray(self.class_names, str), f"{prefix}class_means": self.class_means,
                 f"{prefix}class_variances": self.class_variances, f"{prefix}scale": self.scale,
@@ -245,7 +250,9 @@ class PhonemeModels:
                    class_variances=np.asarray(arrays[f"{prefix}class_variances"]),
                    scale=np.asarray(arrays[f"{prefix}scale"]), smoothness=_smoothness_value(arrays[f"{prefix}smoothness"]),
                    order=int(arrays[f"{prefix}order"]),
-                   closure_weight=float(arrays.get(f"{prefix}closure_weight", 1.0)))
+                   closure_weight=float(arrays.get(f"{prefix}closure_weight", 1.0)),
+                   sample_means=np.asarray(arrays[f"{prefix}sample_means"]) if f"{prefix}sample_means" in arrays
+                   else None)
 
 
 def _smoothness_value(array):
@@ -612,7 +619,8 @@ def fit_means(models, utterances, pull=3.0):
     Returns
     -------
     PhonemeModels
-        A copy with the fitted ``means`` (classes, variances and smoothness unchanged).
+        A copy with the fitted ``means`` and the sample ones in ``sample_means`` (classes, variances and
+        smoothness unchanged).
     """
     if pull <= 0:
         raise ValueError(f"the pull towards the sample means must be positive, got {pull}")
@@ -644,7 +652,8 @@ def fit_means(models, utterances, pull=3.0):
     fitted = np.empty_like(models.means)
     for k in range(dimensions):
         fitted[:, k] = np.linalg.solve(normal[k] + pull * np.eye(count), right[k] + pull * models.means[:, k])
-    return dataclasses.replace(models, means=fitted)
+    sample = models.means if models.sample_means is None else models.sample_means
+    return dataclasses.replace(models, means=fitted, sample_means=sample)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -670,6 +679,8 @@ def viseme_lookup(models, prototype_parameters, labels):
     if len(labels) == 0:
         raise InputError("utterance", "has zero length (no frames to animate)",
                          "give speech at least one video frame long (34 ms at 29.97 fps)")
+    if models.sample_means is not None:  # targets fitted through the smoother overshoot; a lookup wants the means
+        models = dataclasses.replace(models, means=models.sample_means)
     means, _, _ = models.targets(labels)
     prototypes = np.asarray(prototype_parameters, np.float64)
     out = np.empty_like(means)

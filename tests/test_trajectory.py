@@ -263,3 +263,12 @@ def test_means_fitted_through_the_smoother_reproduce_sentences_better_than_sampl
     np.testing.assert_allclose(trajectory.fit_means(models, train, pull=1e9).means, models.means, atol=1e-6)
     with pytest.raises(ValueError, match="positive"):
         trajectory.fit_means(models, train, pull=0.0)
+    # the sample means travel along (through the npz too), and the viseme-lookup baseline keeps using them
+    np.testing.assert_array_equal(fitted.sample_means, models.means)
+    loaded = trajectory.PhonemeModels.from_arrays(fitted.to_arrays())
+    np.testing.assert_array_equal(loaded.sample_means, models.means)
+    assert trajectory.PhonemeModels.from_arrays(models.to_arrays()).sample_means is None
+    prototypes = np.array([TARGETS[p] for p in TARGETS]) * 1.2
+    sequence = labels_of([("SIL", 4), ("AA", 3), ("M", 2), ("IY", 3), ("SIL", 4)])
+    np.testing.assert_array_equal(trajectory.viseme_lookup(loaded, prototypes, sequence),
+                                  trajectory.viseme_lookup(models, prototypes, sequence))
