@@ -5,7 +5,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from talkmesh.constraints import FeatureMapping, PerspectiveHead, remove_head_pose, stabilize_points
+from talkmesh.constraints import (FeatureMapping, PerspectiveHead, camera_matrix, estimate_field_of_view,
+                                  remove_head_pose, stabilize_points)
 from talkmesh.errors import InputError
 from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.io.ply import write_ply
@@ -70,7 +71,8 @@ def choose_neutral_frame(points, closed_fraction=0.05):
 
 
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
-            weight_bounds=None, head_pose=False, camera=None, neutral_frame=0, where="the tracked points"):
+            weight_bounds=None, head_pose=False, field_of_view_deg=None, image_size=None, neutral_frame=0,
+            where="the tracked points"):
     """Solve MeshIK for every frame of tracked points and write ``{frame:06d}.ply`` meshes.
 
     Parameters
@@ -85,12 +87,15 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         As for :class:`talkmesh.meshik.MeshIK`.
     head_pose : bool
         The points still hold head motion: remove it with the neutral mesh's shape before mapping them.
-    camera : (3, 3) float, optional
-        The video camera's intrinsics (:func:`talkmesh.constraints.camera_matrix`). With ``head_pose``, the
-        head's pose is then found in perspective (:class:`talkmesh.constraints.PerspectiveHead`) and each
-        frame is solved twice: once with the handles' neutral depths, then with the depths the first solve
-        gave, so that motion towards the camera is not taken for motion across it. Without it, an affine
-        camera (:func:`talkmesh.constraints.remove_head_pose`).
+    field_of_view_deg : float or "auto", optional
+        The video camera's horizontal field of view, or "auto" to estimate it from the rigid points
+        (:func:`talkmesh.constraints.estimate_field_of_view`, which finds none where the mesh is not the filmed
+        face). With ``head_pose`` and a field of view, the head's pose is found in perspective
+        (:class:`talkmesh.constraints.PerspectiveHead`) and each frame is solved twice: once with the handles'
+        neutral depths, then with the depths the first solve gave, so that motion towards the camera is not
+        taken for motion across it. Without one, an affine camera (:func:`talkmesh.constraints.remove_head_pose`).
+    image_size : (int, int), optional
+        The video's width and height, pixels; needed with ``field_of_view_deg``.
     neutral_frame : int or None
         The frame showing the neutral mesh's expression, where the mapping's ratios (and the head pose
         reference) are taken; None chooses it (:func:`choose_neutral_frame`).
@@ -114,8 +119,15 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         neutral_frame = choose_neutral_frame(points)
         log.info(f"meshik {Path(out_folder).parent.name}: frame {neutral_frame} taken as the neutral expression")
     neutral_handles = vertices[reference][handles]
-    perspective = PerspectiveHead(points, neutral_handles, camera, where=where) if head_pose and camera is not None \
-        else None
+    if head_pose and field_of_view_deg == "auto":
+        field_of_view_deg = estimate_field_of_view(points, neutral_handles, image_size)
+        log.info(f"meshik {Path(out_folder).parent.name}: the camera's field of view "
+                 + ("cannot be told from the rigid points (the mesh is not this face): an affine camera"
+                    if field_of_view_deg is None else f"estimated at {field_of_view_deg:.1f} degrees"))
+    perspective = None
+    if head_pose and field_of_view_deg is not None:
+        perspective = PerspectiveHead(points, neutral_handles, camera_matrix(field_of_view_deg, image_size),
+                                      where=where)
     if perspective is not None:
         # head-frame x, y written like image points (y down), so that one mapping serves both cases
         def head_points(frame, handle_depths):

@@ -130,18 +130,15 @@ def estimate_field_of_view(points, neutral_feature_vertices, size, rigid=RIGID_P
     points = np.asarray(points, np.float64)
     vertices = np.asarray(neutral_feature_vertices, np.float64)[list(rigid)]
     chosen = np.unique(np.linspace(0, len(points) - 1, min(frame_count, len(points))).astype(int))
-    frames = np.ascontiguousarray(points[chosen][:, list(rigid)])  # OpenCV wants each (r, 2) frame contiguous
+    frames = points[chosen][:, list(rigid)]
     errors = []
     for candidate in candidates_deg:
         camera, total = camera_matrix(candidate, size), 0.0
         for frame in frames:
-            try:
-                _, rotation, translation = cv2.solvePnP(vertices, frame, camera, None, flags=cv2.SOLVEPNP_SQPNP)
-                _, rotation, translation = cv2.solvePnP(vertices, frame, camera, None, rotation, translation, True,
-                                                        cv2.SOLVEPNP_ITERATIVE)
-            except cv2.error:
+            pose = _rigid_pose(vertices, frame, camera)
+            if pose is None:
                 return None
-            projected = cv2.projectPoints(vertices, rotation, translation, camera, None)[0][:, 0]
+            projected = cv2.projectPoints(vertices, *pose, camera, None)[0][:, 0]
             total += float(np.sum((projected - frame) ** 2))
         errors.append(total)
     errors = np.asarray(errors)
@@ -151,6 +148,29 @@ def estimate_field_of_view(points, neutral_feature_vertices, size, rigid=RIGID_P
     before, at, after = errors[best - 1:best + 2]
     shift = 0.5 * (before - after) / max(before - 2 * at + after, np.finfo(float).tiny)
     return float(candidates_deg[best] + np.clip(shift, -1, 1) * (candidates_deg[1] - candidates_deg[0]))
+
+
+def _rigid_pose(vertices, pixels, camera, start=None):
+    """The pose that projects (r, 3) ``vertices`` onto (r, 2) ``pixels``: OpenCV's rotation vector and
+    translation (3, 1), refined by Levenberg-Marquardt from ``start`` (such a pair) or, without one, from
+    SQPnP's global solution. None where no pose in front of the camera fits (degenerate points)."""
+    import cv2
+
+    def in_front(found, rotation, translation):
+        return (rotation, translation) if found and translation[2, 0] > 0 else None
+
+    pixels = np.ascontiguousarray(pixels)  # OpenCV wants the (r, 2) points contiguous
+    fallback = None
+    try:
+        if start is None:
+            start = fallback = in_front(*cv2.solvePnP(vertices, pixels, camera, None, flags=cv2.SOLVEPNP_SQPNP))
+            if start is None:
+                return None
+        refined = in_front(*cv2.solvePnP(vertices, pixels, camera, None, start[0].copy(), start[1].copy(),
+                                         useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE))
+    except cv2.error:  # OpenCV asserts on degenerate points
+        return fallback
+    return refined if refined is not None else fallback
 
 
 class PerspectiveHead:
@@ -191,30 +211,20 @@ class PerspectiveHead:
         vertices = np.asarray(neutral_feature_vertices, np.float64)
         rigid = list(rigid)
         rotations, translations = [], []
-        rotation_vector = translation = None
+        pose = None
         for frame in self.points:
-            if rotation_vector is None:
-                try:
-                    found, rotation_vector, translation = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera,
-                                                                       None, flags=cv2.SOLVEPNP_SQPNP)
-                except cv2.error:  # degenerate points: OpenCV asserts
-                    found = False
-                if not found or translation[2, 0] <= 0:
-                    raise InputError(where, "gives no head pose in its first frame: the rigid points (eye corners, "
-                                            "nose, cheeks) do not fit the neutral mesh's in any pose in front "
-                                            "of the camera",
-                                     "check the first frame's points and the camera's field of view "
-                                     "(tracking.field_of_view_deg), or set it to null for an affine camera")
-            try:
-                found, refined, moved = cv2.solvePnP(vertices[rigid], frame[rigid], self.camera, None,
-                                                     rotation_vector.copy(), translation.copy(),
-                                                     useExtrinsicGuess=True, flags=cv2.SOLVEPNP_ITERATIVE)
-            except cv2.error:
-                found = False
-            if found and moved[2, 0] > 0:  # otherwise the head keeps the previous frame's pose
-                rotation_vector, translation = refined, moved
-            rotations.append(cv2.Rodrigues(rotation_vector)[0])
-            translations.append(translation[:, 0].copy())
+            found = _rigid_pose(vertices[rigid], frame[rigid], self.camera, start=pose)
+            if found is not None:
+                pose = found
+            elif pose is None:
+                raise InputError(where, "gives no head pose in its first frame: the rigid points (eye corners, "
+                                        "nose, cheeks) do not fit the neutral mesh's in any pose in front of the "
+                                        "camera",
+                                 "check the first frame's points and the camera's field of view "
+                                 "(tracking.field_of_view_deg), or set it to null for an affine camera")
+            # a later frame without a pose keeps the previous frame's
+            rotations.append(cv2.Rodrigues(pose[0])[0])
+            translations.append(pose[1][:, 0].copy())
         self.rotations, self.translations = np.stack(rotations), np.stack(translations)
 
     def head_xy(self, frame, depth):

@@ -24,7 +24,7 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
 3. **Shape priors on the mouth** (:class:`_ShapePrior`): a lip's visible thickness hardly changes, so an
    inner lip point (corners left out) keeps its keyframe offset from its own lip's outer contour, and an
    outer mouth corner its offset from the inner corner; offsets turn and scale with the head (the
-   similarity of :data:`RIGID_POINTS`). A point further from its prior's place than ``shape_tolerance``
+   similarity of :data:`HEAD_POINTS`). A point further from its prior's place than ``shape_tolerance``
    times the keyframe's mouth width is impossible (a lower lip shown 12 px low while the lips are sealed,
    its one-sided window on the lip's uniform red; a corner drifting up while the jaw opens, its window no
    longer like the keyframe's): it is aligned again from the prior's place, and if that fails too it is put
@@ -109,8 +109,10 @@ LIP_THICKNESS = (
 )
 CORNER_PAIRS = ((FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_inner_right_corner"]),
                 (FEATURE_INDEX["lip_outer_left_corner"], FEATURE_INDEX["lip_inner_left_corner"]))
-# Points that move with the head only: their similarity since the keyframe turns and scales the offsets.
-RIGID_POINTS = tuple(FEATURE_INDEX[name] for name in (
+# Points that move with the head only: their similarity since the keyframe turns and scales the offsets. Unlike
+# talkmesh.constraints.RIGID_POINTS (a 3D pose, where the nose tip's depth is least affine), a 2D similarity
+# takes the nose tip and leaves out the cheeks, which a smile moves.
+HEAD_POINTS = tuple(FEATURE_INDEX[name] for name in (
     "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer", "nose_bridge", "nose_tip",
     "nose_right_wing", "nose_left_wing"))
 # The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
@@ -684,14 +686,14 @@ class _ShapePrior:
     """Where the mouth's shape priors put points, given the keyframe's points (48, 2) and the current
     estimate (48, 2).
 
-    Offsets kept from the keyframe turn and scale with the head: the similarity of :data:`RIGID_POINTS`.
+    Offsets kept from the keyframe turn and scale with the head: the similarity of :data:`HEAD_POINTS`.
     ``limit`` is the allowed distance in pixels: ``tolerance`` times the keyframe's mouth width (corner to
     corner), scaled the same way.
     """
 
     def __init__(self, keyframe_points, estimate, tolerance):
         self.keyframe = keyframe_points
-        rigid = list(RIGID_POINTS)
+        rigid = list(HEAD_POINTS)
         self.turn = _similarity(keyframe_points[rigid], estimate[rigid])
         right, left = MOUTH_CORNERS
         self.limit = tolerance * np.linalg.norm(self.turn @ (keyframe_points[left] - keyframe_points[right]))

@@ -396,16 +396,21 @@ def _system(models, labels, smoothness=None, variances=None):
 
 def _solve(a, lam, bands, rhs):
     """Solve ``(diag(a_k) + lam_k W'W) x_k = rhs_k`` for every dimension k. a, rhs: (T, d); lam: (d,)."""
-    frames, dimensions = a.shape
-    out = np.empty_like(rhs)
     if bands is None:
         return rhs / a
-    order = bands.shape[0] - 1
-    for k in range(dimensions):
-        system = lam[k] * bands
-        system[order] = system[order] + a[:, k]
-        out[:, k] = solveh_banded(system, rhs[:, k], check_finite=False)
+    out = np.empty_like(rhs)
+    for k in range(a.shape[1]):
+        out[:, k] = _solve_dimension(a[:, k], lam[k], bands, rhs[:, k])
     return out
+
+
+def _solve_dimension(a, lam, bands, rhs):
+    """Solve ``(diag(a) + lam W'W) x = rhs`` of one dimension: a (T,), lam a number, rhs (T,) or (T, p)."""
+    if bands is None:
+        return rhs / (a if rhs.ndim == 1 else a[:, None])
+    system = lam * bands
+    system[-1] = system[-1] + a
+    return solveh_banded(system, rhs, check_finite=False)
 
 
 def synthesize_trajectory(models, labels, smoothness=None):
@@ -625,11 +630,10 @@ def fit_means(models, utterances, pull=3.0):
     if pull <= 0:
         raise ValueError(f"the pull towards the sample means must be positive, got {pull}")
     count, dimensions = models.means.shape
-    lam = models.smoothness_vector()
     normal = np.zeros((dimensions, count, count))
     right = np.zeros((dimensions, count))
     for labels, z in utterances:
-        means, a, _, bands, phone_index = _system(models, labels)
+        means, a, lam, bands, phone_index = _system(models, labels)
         z = np.asarray(z, np.float64)
         known = phone_index >= 0
         present = np.unique(phone_index[known])
@@ -640,12 +644,7 @@ def fit_means(models, utterances, pull=3.0):
             rhs = np.zeros((len(labels), len(present) + 1))
             rhs[rows, column] = a[rows, k]
             rhs[~known, -1] = a[~known, k] * means[~known, k]
-            if bands is None:
-                response = rhs / a[:, [k]]
-            else:
-                system = lam[k] * bands
-                system[-1] = system[-1] + a[:, k]
-                response = solveh_banded(system, rhs, check_finite=False)
+            response = _solve_dimension(a[:, k], lam[k], bands, rhs)
             basis, offset = response[:, :-1], response[:, -1]
             normal[k][np.ix_(present, present)] += basis.T @ basis
             right[k, present] += basis.T @ (z[:, k] - offset)

@@ -33,6 +33,6 @@ def test_a_jaw_opening_filmed_in_perspective_is_solved_better_with_the_camera_th
         meshes = np.stack([written[name] for name in sorted(written)])
         return lip_vertex_error(meshes, truth, rig.regions["lips"], face_width(rig.neutral, rig.regions["face"]))
 
-    perspective, affine = lip_error(camera=camera), lip_error()
+    perspective, affine = lip_error(field_of_view_deg=30, image_size=(640, 480)), lip_error()
     # measured: 0.17 against 1.11 % of the face width
     assert perspective < 0.25 * affine, (perspective, affine)
