@@ -30,7 +30,10 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    longer like the keyframe's): it is aligned again from the prior's place, and if that fails too it is put
    there (flag ``PRIOR``; a ``LOST`` flag stays). The inner lips are moved across their lip only (along it
    they already follow the outer lip), and an outer lip that was not itself aligned with the keyframe in
-   this frame is a weaker guide: it allows ``unconfirmed_shape_factor`` times the distance. Chosen on the
+   this frame is a weaker guide: it allows ``unconfirmed_shape_factor`` times the distance. An outer corner
+   that its own alignment did not confirm in this frame is allowed ``unconfirmed_corner_factor`` times the
+   distance (0: it is put at its prior's place): unconfirmed, it errs 1.7 px on the demo corpus, against
+   0.13 px when aligned and about 1 px for the inner corner it would follow. Chosen on the
    demo corpus (frames 0-359 and nine 100-frame sentences): the mean point error fell by 5-9 %, the 95th
    percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off.
 4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
@@ -69,12 +72,14 @@ FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "l
 # Points on a motion boundary (x sign, y sign; image y down) are aligned with the keyframe on their own side
 # only. The inner lip contour lies between a lip and the mouth cavity, teeth or tongue, which move
 # differently and come and go, and at rest the upper and lower inner lip points nearly coincide; each
-# keeps its own lip's side, further masked to lip-coloured pixels (see _window_weights). An eyelid margin
+# keeps its own lip's side, further masked to lip-coloured pixels (see _window_weights). A mouth corner, inner
+# or outer, keeps the side beyond the mouth: inside it the lips part and the cavity opens. An eyelid margin
 # slides over the eyeball and covers it in a blink: it keeps the lid's side.
 BOUNDARY_SIDES = {
     FEATURE_INDEX["right_eye_top"]: (0, -1), FEATURE_INDEX["left_eye_top"]: (0, -1),
     FEATURE_INDEX["right_eye_bottom"]: (0, 1), FEATURE_INDEX["left_eye_bottom"]: (0, 1),
     FEATURE_INDEX["lip_inner_right_corner"]: (-1, 0), FEATURE_INDEX["lip_inner_left_corner"]: (1, 0),
+    FEATURE_INDEX["lip_outer_right_corner"]: (-1, 0), FEATURE_INDEX["lip_outer_left_corner"]: (1, 0),
     FEATURE_INDEX["lip_inner_upper_1"]: (0, -1), FEATURE_INDEX["lip_inner_upper_middle"]: (0, -1),
     FEATURE_INDEX["lip_inner_upper_3"]: (0, -1), FEATURE_INDEX["lip_inner_lower_3"]: (0, 1),
     FEATURE_INDEX["lip_inner_lower_middle"]: (0, 1), FEATURE_INDEX["lip_inner_lower_1"]: (0, 1),
@@ -188,6 +193,7 @@ class TrackerSettings:
     support_restarts: bool = True
     shape_tolerance: float = 0.025
     unconfirmed_shape_factor: float = 2.0
+    unconfirmed_corner_factor: float = 0.0
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -638,7 +644,8 @@ class _Stepper:
         aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         rows, places = prior.corners(estimate)
-        self.realign(current, keyframe, affine, estimate, flags, rows, places, prior.limit)
+        limits = prior.limit * np.where((flags[rows] & REFINED) != 0, 1.0, self.s.unconfirmed_corner_factor)
+        self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
         rows, places, limits = prior.inner(estimate, (flags & REFINED) != 0, self.s.unconfirmed_shape_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
 
