@@ -22,9 +22,11 @@ meshik:
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
   smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
+  point_weights: {}  # {feature point name: factor} on that handle's constraint_weight; 0 frees the point
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
     constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
+    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0}  # where the lips meet, out of sight: a video cannot place them
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}

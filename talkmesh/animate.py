@@ -8,7 +8,7 @@ from scipy.sparse.csgraph import connected_components
 from talkmesh.constraints import (FeatureMapping, PerspectiveHead, camera_matrix, estimate_field_of_view,
                                   remove_head_pose, stabilize_points)
 from talkmesh.errors import InputError
-from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
+from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, point_factors
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
@@ -71,8 +71,8 @@ def choose_neutral_frame(points, closed_fraction=0.05):
 
 
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
-            weight_bounds=None, head_pose=False, field_of_view_deg=None, image_size=None, neutral_frame=0,
-            where="the tracked points"):
+            weight_bounds=None, point_weights=None, head_pose=False, field_of_view_deg=None, image_size=None,
+            neutral_frame=0, where="the tracked points"):
     """Solve MeshIK for every frame of tracked points and write ``{frame:06d}.ply`` meshes.
 
     Parameters
@@ -85,6 +85,10 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     space : {"linear", "nonlinear"}
     constraint_weight, depth, smoothing, weight_bounds
         As for :class:`talkmesh.meshik.MeshIK`.
+    point_weights : dict, optional
+        Feature-point name (:data:`talkmesh.features.FEATURE_NAMES`) to a factor >= 0 on its handle's
+        ``constraint_weight`` (MeshIK's ``handle_weights``); points not named keep 1, and 0 leaves a point's
+        handle free. Needs soft handles.
     head_pose : bool
         The points still hold head motion: remove it with the neutral mesh's shape before mapping them.
     field_of_view_deg : float or "auto", optional
@@ -113,7 +117,7 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     solved, solved_faces, solved_handles = _handle_components(len(vertices[0]), faces, handles)
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
                     constraint_weight=constraint_weight, depth=depth, smoothing=smoothing,
-                    weight_bounds=weight_bounds)
+                    weight_bounds=weight_bounds, handle_weights=point_factors(point_weights))
     offsets = vertices - vertices[reference]
     if neutral_frame is None:
         neutral_frame = choose_neutral_frame(points)

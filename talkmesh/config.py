@@ -6,6 +6,7 @@ import jsonschema
 import yaml
 
 from talkmesh.errors import InputError
+from talkmesh.features import point_factors
 
 
 def load_schema(path):
@@ -27,6 +28,7 @@ def validate_config(config, schema_path):
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda error: (len(error.path), list(map(str, error.path))))
     if not errors:
+        _check_point_weights(config)
         return
     error = errors[0]
     key = ".".join(str(part) for part in error.path) or "(top level)"
@@ -45,6 +47,27 @@ def validate_config(config, schema_path):
         raise InputError(f"config key {key}", error.message, "add it (see config.yaml for the defaults)")
     raise InputError(f"config key {key}", f"has the value {error.instance!r}: {error.message}",
                      f"give a value that fits {Path(schema_path).name} (see config.yaml for an example)")
+
+
+def meshik_settings(config, kind):
+    """The meshik section's solver settings for one kind of input ("speech" or "drive"): drive videos take its
+    ``drive`` overrides. A dict of :func:`talkmesh.animate.animate` keyword arguments."""
+    settings = {key: value for key, value in config["meshik"].items() if key != "drive"}
+    if kind == "drive":
+        settings.update(config["meshik"].get("drive") or {})
+    return settings
+
+
+def _check_point_weights(config):
+    """Point names and factors of each kind's ``point_weights``, and the soft handles they need."""
+    for kind in ("speech", "drive"):
+        settings = meshik_settings(config, kind)
+        overridden = kind == "drive" and "point_weights" in (config["meshik"].get("drive") or {})
+        key = f"config key meshik.{'drive.' if overridden else ''}point_weights"
+        if point_factors(settings.get("point_weights"), key) is not None and settings.get("constraint_weight") is None:
+            raise InputError(key, f"needs soft handles, and the {kind} constraint_weight is null",
+                             "set meshik.constraint_weight (or meshik.drive.constraint_weight) to a number such as "
+                             "0.3, or leave point_weights empty")
 
 
 def _safe_name(name):

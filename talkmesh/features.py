@@ -3,6 +3,7 @@
 The order follows the image from the viewer's left to right the way the 68-point (iBUG / Multi-PIE)
 convention does: "right" means the subject's right, which appears on the left of a frontal image.
 """
+import math
 
 FEATURE_NAMES = (
     # eyes, 4 each: outer corner, top of the upper lid, inner corner, bottom of the lower lid
@@ -51,3 +52,29 @@ def feature_region(index):
     if index in MOUTH:
         return "mouth"
     return "face"
+
+
+def point_factors(point_weights, where="meshik.point_weights"):
+    """Per-point factors from a ``{feature name: factor >= 0}`` mapping: (48,) list of float (1 for points not
+    named), or None when the mapping is empty or None.
+
+    Raises
+    ------
+    InputError
+        Naming ``where`` for an unknown name, a factor that is not a number >= 0, or every point at 0.
+    """
+    from talkmesh.errors import InputError
+
+    if not point_weights:
+        return None
+    factors = [1.0] * len(FEATURE_NAMES)
+    for name, factor in point_weights.items():
+        if name not in FEATURE_INDEX:
+            raise InputError(where, f"names {name!r}, which is not a feature point",
+                             "use names of talkmesh.features.FEATURE_NAMES, e.g. lip_inner_right_corner")
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not math.isfinite(factor) or factor < 0:
+            raise InputError(where, f"gives {name} the factor {factor!r}", "give a number >= 0 (0 frees the point)")
+        factors[FEATURE_INDEX[name]] = float(factor)
+    if not any(factors):
+        raise InputError(where, "frees every point", "keep some points at a factor above 0")
+    return factors

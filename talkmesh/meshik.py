@@ -88,6 +88,10 @@ class MeshIK:
         (an active-set method on the k x k system). Unbounded (None, Sumner et al.'s) weights can cancel
         one expression against another; with noisy or x,y-only targets that moves the lips in depth where
         no handle sees it. Bounds need ``lower <= 0 <= upper``, so that the rest pose is allowed.
+    handle_weights : (h,) float, optional
+        With soft handles, a factor on each handle's ``constraint_weight``, >= 0; 0 leaves that handle free
+        (its target is then ignored). A tracker that cannot place a point well (the inner mouth corners of a
+        filmed face, where the lips meet out of sight) should not pull the mesh as hard as one it can.
 
     Attributes
     ----------
@@ -99,7 +103,7 @@ class MeshIK:
 
     def __init__(self, examples, faces, handles, reference=0, space="nonlinear", *, constraint_weight=None,
                  depth="blend", smoothing=0.0, regularization=1e-4, max_iterations=20, tolerance=5e-4,
-                 area_weighted=False, weight_bounds=None):
+                 area_weighted=False, weight_bounds=None, handle_weights=None):
         self.examples = _check_examples(examples, reference)
         self.faces = np.asarray(faces, dtype=np.int64)
         self.reference = int(reference)
@@ -120,6 +124,7 @@ class MeshIK:
         self.regularization = float(regularization)
         self.tolerance_distance = tolerance * np.linalg.norm(np.ptp(rest, axis=0))
         self._lower, self._upper = _weight_box(weight_bounds, len(self.examples), self.reference)
+        self._handle_weights = _handle_factors(handle_weights, len(self.handles), constraint_weight)
 
         vertex_count, face_count = rest.shape[0], len(self.faces)
         self._vertex_count, self._face_count = vertex_count, face_count
@@ -200,7 +205,8 @@ class MeshIK:
         if kind not in self._systems:
             soft_weight = None
             if kind == "soft":
-                soft_weight = self.constraint_weight * self._mean_face_scale_squared / self._mean_edge ** 2
+                soft_weight = (self.constraint_weight * self._mean_face_scale_squared / self._mean_edge ** 2
+                               * self._handle_weights)
             self._systems[kind] = _System(kind, self._gradient, self.handles, soft_weight)
         return self._systems[kind]
 
@@ -440,8 +446,9 @@ class _System:
 
     - ``"hard"``: handle coordinates are not unknowns; ``E`` is the gradient operator's free columns and the
       handles move to the right-hand side through ``target_rows = -G_c``.
-    - ``"soft"``: every coordinate is unknown; ``E`` stacks ``sqrt(mu) S`` (S selects the handles) under the
-      gradient operator, and ``target_rows`` puts ``sqrt(mu)`` times the targets beside it.
+    - ``"soft"``: every coordinate is unknown; ``E`` stacks ``sqrt(mu) S`` (S selects the handles; ``mu`` is
+      one weight or one per handle) under the gradient operator, and ``target_rows`` puts ``sqrt(mu)`` times
+      the targets beside it.
     - ``"anchored"``: no handles (depth under x,y-only targets); ``E`` stacks ``sqrt(eps) I`` under the gradient
       operator, pinning the translation that nothing else fixes.
     """
@@ -454,11 +461,12 @@ class _System:
             matrix = gradient[:, self.free]
             self.target_rows = -gradient[:, handles].tocsr()
         elif kind == "soft":
-            selection = sparse.csr_matrix((np.full(len(handles), np.sqrt(soft_weight)),
-                                           (np.arange(len(handles)), handles)), shape=(len(handles), vertex_count))
+            roots = np.broadcast_to(np.sqrt(soft_weight), (len(handles),))
+            selection = sparse.csr_matrix((roots, (np.arange(len(handles)), handles)),
+                                          shape=(len(handles), vertex_count))
             matrix = sparse.vstack([gradient, selection])
             self.target_rows = sparse.vstack([sparse.csr_matrix((gradient.shape[0], len(handles))),
-                                              np.sqrt(soft_weight) * sparse.identity(len(handles))]).tocsr()
+                                              sparse.diags(roots)]).tocsr()
         else:
             self.anchor_weight = np.sqrt(_ANCHOR_WEIGHT * gradient.power(2).sum() / vertex_count)
             matrix = sparse.vstack([gradient, self.anchor_weight * sparse.identity(vertex_count)])
@@ -576,6 +584,20 @@ def _weight_box(weight_bounds, example_count, reference):
     lowers, uppers = np.full(example_count, lower), np.full(example_count, upper)
     lowers[reference], uppers[reference] = -np.inf, np.inf
     return lowers, uppers
+
+
+def _handle_factors(handle_weights, handle_count, constraint_weight):
+    """Checked per-handle factors on the soft constraint weight: (h,) float64 (ones when None)."""
+    if handle_weights is None:
+        return np.ones(handle_count)
+    factors = np.asarray(handle_weights, dtype=np.float64)
+    if factors.shape != (handle_count,) or not (np.isfinite(factors) & (factors >= 0)).all() or not factors.any():
+        raise InputError("MeshIK handle_weights", f"is {handle_weights!r}",
+                         f"give {handle_count} finite factors >= 0, one per handle, not all 0")
+    if constraint_weight is None and (factors != 1).any():
+        raise InputError("MeshIK handle_weights", "needs soft handles",
+                         "set constraint_weight to a number, or leave handle_weights out")
+    return factors
 
 
 @numba.njit(cache=True)

@@ -4,13 +4,19 @@ from scipy.spatial.transform import Rotation
 
 from talkmesh import animate as animation
 from talkmesh.constraints import camera_matrix
+from talkmesh.features import FEATURE_INDEX
 from talkmesh.metrics import face_width, lip_vertex_error
+
+
+def prepared_rig(rig):
+    """The rig as meshik_prepare writes it: its neutral and shapes, faces, feature vertices."""
+    return {"vertices": np.concatenate([rig.neutral[None], rig.neutral[None] + np.stack(list(rig.shapes.values()))]),
+            "faces": np.asarray(rig.faces, np.int64), "handles": np.asarray(rig.feature_vertices), "reference": 0}
 
 
 def test_a_jaw_opening_filmed_in_perspective_is_solved_better_with_the_camera_than_with_an_affine_one(rig, monkeypatch, tmp_path):
     names = ["neutral", *rig.shape_names]
-    prepared = {"vertices": np.concatenate([rig.neutral[None], rig.neutral[None] + np.stack(list(rig.shapes.values()))]),
-                "faces": np.asarray(rig.faces, np.int64), "handles": np.asarray(rig.feature_vertices), "reference": 0}
+    prepared = prepared_rig(rig)
     jaw = names.index("jawOpen") - 1
     weights = np.zeros((6, len(rig.shape_names)))
     weights[:, jaw] = [0.0, 0.2, 0.4, 0.6, 0.8, 0.6]
@@ -36,3 +42,24 @@ def test_a_jaw_opening_filmed_in_perspective_is_solved_better_with_the_camera_th
     perspective, affine = lip_error(field_of_view_deg=30, image_size=(640, 480)), lip_error()
     # measured: 0.17 against 1.11 % of the face width
     assert perspective < 0.25 * affine, (perspective, affine)
+
+
+def test_a_point_of_weight_zero_leaves_the_meshes_as_if_it_were_not_tracked(rig, monkeypatch, tmp_path):
+    prepared = prepared_rig(rig)
+    weights = np.zeros((3, len(rig.shape_names)))
+    weights[:, rig.shape_names.index("jawOpen")] = [0.0, 0.3, 0.6]
+    points = rig.pose_sequence(weights)[:, rig.feature_vertices, :2] * [20.0, -20.0] + [320.0, 240.0]
+    wrong = points.copy()
+    corner = FEATURE_INDEX["lip_inner_left_corner"]
+    wrong[1:, corner] += [6.0, -4.0]    # the tracker lost it as the mouth opened
+    written = {}
+    monkeypatch.setattr(animation, "write_ply", lambda path, vertices, faces: written.__setitem__(path.name, vertices))
+
+    def meshes(tracked, point_weights):
+        written.clear()
+        animation.animate(prepared, tracked, tmp_path / "meshes", constraint_weight=0.3, point_weights=point_weights)
+        return np.stack([written[name] for name in sorted(written)])
+
+    freed = {"lip_inner_left_corner": 0}
+    np.testing.assert_allclose(meshes(wrong, freed), meshes(points, freed), atol=1e-9)
+    assert np.abs(meshes(wrong, None) - meshes(points, None)).max() > 1e-3

@@ -226,3 +226,28 @@ def test_weight_bounds_keep_the_weights_in_their_box_and_change_nothing_inside_i
 def test_weight_bounds_that_exclude_the_rest_pose_are_refused(bounds):
     with pytest.raises(InputError, match="weight_bounds"):
         MeshIK(EXAMPLES, FACES, HANDLES, weight_bounds=bounds)
+
+
+@pytest.mark.parametrize("space", ["linear", "nonlinear"])
+@pytest.mark.parametrize("columns", [3, 2])
+def test_a_handle_of_weight_zero_is_free_and_other_factors_scale_its_pull(space, columns):
+    targets = EXAMPLES[1][HANDLES, :columns].copy()
+    targets[4] += [0.1, -0.05, 0.02][:columns]      # a target the tracker got wrong
+    factors = np.ones(len(HANDLES))
+    factors[4] = 0.0
+    weighted = MeshIK(EXAMPLES, FACES, HANDLES, space=space, constraint_weight=1.0, handle_weights=factors)
+    without = MeshIK(EXAMPLES, FACES, np.delete(HANDLES, 4), space=space, constraint_weight=1.0)
+    np.testing.assert_allclose(weighted.solve(targets), without.solve(np.delete(targets, 4, axis=0)),
+                               atol=1e-6 * SIZE)
+    doubled = MeshIK(EXAMPLES, FACES, HANDLES, space=space, constraint_weight=2.0)
+    scaled = MeshIK(EXAMPLES, FACES, HANDLES, space=space, constraint_weight=1.0,
+                    handle_weights=np.full(len(HANDLES), 2.0))
+    np.testing.assert_allclose(scaled.solve(targets), doubled.solve(targets), atol=1e-6 * SIZE)
+
+
+@pytest.mark.parametrize("factors, weight, message", [
+    (np.ones(12), 1.0, "13 finite factors"), (-np.ones(13), 1.0, ">= 0"), (np.zeros(13), 1.0, "not all 0"),
+    (np.full(13, np.nan), 1.0, "finite"), (np.full(13, 0.5), None, "needs soft handles")])
+def test_handle_weights_that_cannot_apply_are_refused(factors, weight, message):
+    with pytest.raises(InputError, match=f"handle_weights.*{message}"):
+        MeshIK(EXAMPLES, FACES, HANDLES, constraint_weight=weight, handle_weights=factors)

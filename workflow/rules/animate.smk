@@ -75,7 +75,7 @@ rule meshik:
         meshes=directory("results/{kind}/{name}/meshes"),
         weights="results/{kind}/{name}/weights.npz",
     params:
-        settings=lambda wildcards: meshik_settings(wildcards.kind),
+        settings=lambda wildcards: meshik_settings(config, wildcards.kind),
         field_of_view_deg=config["tracking"]["field_of_view_deg"],
     conda:
         "../envs/talkmesh.yaml"

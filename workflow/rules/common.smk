@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from talkmesh.config import validate_config
+from talkmesh.config import meshik_settings, validate_config
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
 
@@ -120,14 +120,6 @@ def demo_drive():
 
 
 DRIVE = config["drive"] or (demo_drive() if USING_DEMO else {})
-
-
-def meshik_settings(kind):
-    """The meshik section's solver settings for one kind of input: drive videos take its ``drive`` overrides."""
-    settings = {key: value for key, value in config["meshik"].items() if key != "drive"}
-    if kind == "drive":
-        settings.update(config["meshik"].get("drive") or {})
-    return settings
 
 
 def drive_video(wildcards):

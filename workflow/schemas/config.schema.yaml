@@ -48,6 +48,9 @@ properties:
           - {type: array, items: {type: number}, minItems: 2, maxItems: 2}
       depth: {enum: [blend, free]}
       smoothing: {type: number, minimum: 0, maximum: 1}
+      point_weights: &point_weights
+        type: ["object", "null"]
+        additionalProperties: {type: number, minimum: 0}
       drive:
         type: ["object", "null"]
         additionalProperties: false
@@ -57,6 +60,7 @@ properties:
           weight_bounds: *weight_bounds
           depth: {enum: [blend, free]}
           smoothing: {type: number, minimum: 0, maximum: 1}
+          point_weights: *point_weights
   utterances:
     type: object
     propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
