@@ -229,21 +229,59 @@ def carry_points_over(reference_video, reference_points_path, frame, video_path)
     return track_points([reference, frame], load_points(reference_points_path), name=str(video_path)).points[1]
 
 
-def track_synthesized(face_path, out_path, points_path, info_path):
+def track_synthesized(face, out_path, points_path, info_path, fps=None, track_size=None):
     """Track the 48 points through a synthesized face video, which shows the stabilized corpus head.
 
-    Its first frame shares the corpus reference frame's head, so the user's clicks carry over, moved from the
-    corpus video's pixels to the analysis size the face video has. Writes ``out_path`` like
-    :func:`track_video` (``stabilized_points`` equal ``points``: the head is already still).
+    Its first frame shares the corpus reference frame's head, so the user's clicks carry over. The frames are
+    enlarged (bicubic) to ``track_size`` for tracking and the points are mapped back to the face video's
+    pixels: the tracker's windows, tolerances and pyramid were measured at the corpus video's size, and on the
+    corpus's own sentences tracking at it gave the lower end-to-end lip error (issue 5's speech notes).
+    Writes ``out_path`` like :func:`track_video` (``points`` in the face video's pixels, ``fb_error_px``
+    scaled to them; ``stabilized_points`` equal ``points``: the head is already still).
+
+    Parameters
+    ----------
+    face : str, Path or iterable of (h, w, 3) uint8
+        The face video, or its frames (:func:`talkmesh.speech.pasted_frames`: the pictures before H.264, whose
+        compression costs the tracker accuracy), at the corpus's analysis size.
+    fps : float, optional
+        The frame rate; needed when ``face`` is frames (a video gives its own).
+    track_size : (int, int), optional
+        Width and height to track at; defaults to the corpus video's size (``source_size`` in ``info_path``).
     """
+    import itertools
     import json
 
+    import cv2
+
     info = json.loads(Path(info_path).read_text())
-    scale = np.array(info["analysis_size"], float) / np.array(info["source_size"], float)
-    initial = (load_points(points_path) + 0.5) * scale - 0.5  # pixel centres as cv2.resize maps them
-    reader = VideoReader(face_path)
-    result = track_points(reader, initial, name=str(face_path))
-    write_npz(out_path, {"points": result.points, "stabilized_points": result.points,
-                         "homographies": np.repeat(np.eye(3)[None], len(result.points), axis=0),
-                         "flags": result.flags, "fb_error_px": result.fb_error_px, "fps": np.float64(reader.fps),
-                         "image_size": np.asarray(reader.size, np.int64)})
+    source = np.array(info["source_size"], float)
+    if isinstance(face, (str, Path)):
+        reader = VideoReader(face)
+        fps, name, frames = reader.fps, str(face), (frame for _, _, frame in reader)
+    elif fps is None:
+        raise ValueError("track_synthesized: give fps with frames")
+    else:
+        name, frames = "the synthesized face frames", iter(face)
+    first = next(frames, None)
+    if first is None or tuple(first.shape[1::-1]) != tuple(info["analysis_size"]):
+        size = "no frames" if first is None else f"{first.shape[1]}x{first.shape[0]}"
+        raise InputError(name, f"has {size}, the corpus analysis size is {info['analysis_size'][0]}x"
+                               f"{info['analysis_size'][1]} ({info_path})",
+                         "rerun the synthesis from the current corpus: snakemake --forcerun paste_face")
+    size = np.array(first.shape[1::-1], float)
+    target = np.array(info["source_size"] if track_size is None else track_size, float)
+    scale = target / size
+
+    def enlarged():
+        for frame in itertools.chain([first], frames):
+            yield (frame if (scale == 1).all()
+                   else cv2.resize(frame, tuple(int(v) for v in target), interpolation=cv2.INTER_CUBIC))
+
+    initial = (load_points(points_path) + 0.5) * (target / source) - 0.5  # pixel centres as cv2.resize maps them
+    result = track_points(enlarged(), initial, name=name)
+    points = (result.points + 0.5) / scale - 0.5
+    write_npz(out_path, {"points": points, "stabilized_points": points,
+                         "homographies": np.repeat(np.eye(3)[None], len(points), axis=0),
+                         "flags": result.flags, "fb_error_px": (result.fb_error_px / scale.mean()).astype(np.float32),
+                         "fps": np.float64(fps), "image_size": size.astype(np.int64)})

@@ -165,15 +165,16 @@ def background_frames(labels, frame_count, min_run=15):
     return cycle[np.arange(frame_count) % len(cycle)]
 
 
-def paste_face(mouth_path, stabilized_path, motion_path, corpus_labels_path, audio_path, fps, out_path,
-               feather_px=4.0):
-    """The synthesized mouth pasted onto the stabilized corpus head, colours matched, with the utterance's
-    audio: ``face.mp4`` (H.264 + AAC) at the analysis size."""
-    import tempfile
-    from pathlib import Path
+def pasted_frames(mouth_path, stabilized_path, motion_path, corpus_labels_path, feather_px=4.0):
+    """The synthesized mouth pasted onto the stabilized corpus head, colours matched, frame by frame: the
+    pictures of ``face.mp4`` before its H.264 compression.
 
-    from talkmesh.io.video import mux_audio, read_frames
-    from talkmesh.progress import Progress
+    Yields
+    ------
+    (h, w, 3) uint8
+        BGR frames at the analysis size, one per frame of ``mouth_path``.
+    """
+    from talkmesh.io.video import read_frames
 
     with np.load(motion_path) as motion:
         box = motion["mouth_box"]
@@ -182,17 +183,31 @@ def paste_face(mouth_path, stabilized_path, motion_path, corpus_labels_path, aud
     backgrounds = dict(zip(np.unique(picks).tolist(), read_frames(stabilized_path, np.unique(picks))))
     x0, y0, x1, y1 = (int(v) for v in box)
     mask = mmm.mouth_mask((x1 - x0, y1 - y0))
-    progress = Progress(f"paste {Path(out_path).parent.name}", mouths.frame_count)
+    for (_, _, crop), pick in zip(mouths, picks):
+        frame = backgrounds[int(pick)]
+        region = frame[y0:y1, x0:x1].astype(np.float32)
+        ring = ~mask  # the box outside the ellipse: skin the crop must blend into
+        shift = region[ring].mean(axis=0) - crop[ring].astype(np.float32).mean(axis=0)
+        matched = np.clip(crop.astype(np.float32) + shift, 0, 255).astype(np.uint8)
+        yield mmm.paste_mouth(frame, matched, box, feather_px=feather_px, mask=mask)
+
+
+def paste_face(mouth_path, stabilized_path, motion_path, corpus_labels_path, audio_path, fps, out_path,
+               feather_px=4.0):
+    """The synthesized mouth pasted onto the stabilized corpus head, colours matched, with the utterance's
+    audio: ``face.mp4`` (H.264 + AAC) at the analysis size (frames from :func:`pasted_frames`)."""
+    import tempfile
+    from pathlib import Path
+
+    from talkmesh.io.video import mux_audio
+    from talkmesh.progress import Progress
+
+    progress = Progress(f"paste {Path(out_path).parent.name}", VideoReader(mouth_path).frame_count)
     with tempfile.TemporaryDirectory(dir=Path(out_path).parent) as scratch:
         picture = Path(scratch) / "picture.mp4"
         with VideoWriter(picture, fps, VideoReader(stabilized_path).size) as writer:
-            for (index, _, crop), pick in zip(mouths, picks):
-                frame = backgrounds[int(pick)]
-                region = frame[y0:y1, x0:x1].astype(np.float32)
-                ring = ~mask  # the box outside the ellipse: skin the crop must blend into
-                shift = region[ring].mean(axis=0) - crop[ring].astype(np.float32).mean(axis=0)
-                matched = np.clip(crop.astype(np.float32) + shift, 0, 255).astype(np.uint8)
-                writer.write(mmm.paste_mouth(frame, matched, box, feather_px=feather_px, mask=mask))
+            for frame in pasted_frames(mouth_path, stabilized_path, motion_path, corpus_labels_path, feather_px):
+                writer.write(frame)
                 progress.update()
         progress.close()
         mux_audio(picture, audio_path, out_path)

@@ -46,13 +46,19 @@ rule track_drive:
 
 
 rule track_speech:
-    """Track the 48 points through an utterance's synthesized face video, starting from the user's clicks."""
+    """Track the 48 points through an utterance's synthesized face (face.mp4's frames before H.264, enlarged to the
+    corpus video's size), starting from the user's clicks."""
     input:
-        video="results/speech/{name}/face.mp4",
+        mouth="results/speech/{name}/mouth.mkv",
+        stabilized="results/corpus/stabilized.mkv",
+        motion="results/corpus/head_motion.npz",
+        labels="results/corpus/frame_phones.tsv",
         points=CORPUS_POINTS,
         info="results/corpus/info.json",
     output:
         "results/speech/{name}/track.npz",
+    params:
+        fps=SPEECH_FPS,
     conda:
         "../envs/talkmesh.yaml"
     log:
