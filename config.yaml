@@ -22,7 +22,11 @@ meshik:
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
   smoothing: 0.0     # temporal smoothing of the example weights, 0 (none) to 1
-  point_weights: {}  # {feature point name: factor} on that handle's constraint_weight; 0 frees the point
+  point_weights:     # {feature point name: factor} on that handle's constraint_weight; 0 frees the point. Speech:
+    # the synthesized face's jaw and cheeks are the still corpus head around the pasted mouth, and the inner corners
+    # are out of sight (corpus test+tune sentences: end-to-end lip error 1.584 -> 1.522 %)
+    {right_cheek: 0, right_jaw_upper: 0, right_jaw: 0, right_chin: 0, chin: 0, left_chin: 0, left_jaw: 0,
+     left_jaw_upper: 0, left_cheek: 0, lip_inner_right_corner: 0, lip_inner_left_corner: 0}
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
     constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
