@@ -5,6 +5,8 @@ convention does: "right" means the subject's right, which appears on the left of
 """
 import math
 
+from talkmesh.errors import InputError
+
 FEATURE_NAMES = (
     # eyes, 4 each: outer corner, top of the upper lid, inner corner, bottom of the lower lid
     "right_eye_outer", "right_eye_top", "right_eye_inner", "right_eye_bottom",
@@ -63,8 +65,6 @@ def point_factors(point_weights, where="meshik.point_weights"):
     InputError
         Naming ``where`` for an unknown name, a factor that is not a number >= 0, or every point at 0.
     """
-    from talkmesh.errors import InputError
-
     if not point_weights:
         return None
     factors = [1.0] * len(FEATURE_NAMES)
