@@ -652,17 +652,24 @@ class _Stepper:
     def realign(self, current, keyframe, affine, estimate, flags, rows, places, limit):
         """Align the points ``rows`` (r,) that lie more than ``limit`` px (scalar or (r,)) from their prior
         ``places`` (r, 2) again, from those places; keep an alignment that passes the usual tests and stays
-        within ``limit``, else move the point to its place, flagged PRIOR."""
+        within ``limit``, else move the point to its place, flagged PRIOR. A limit of 0 puts the point at its
+        place without trying."""
         s = self.s
         limit = np.broadcast_to(limit, rows.shape)
         broken = np.linalg.norm(estimate[rows] - places, axis=1) > limit
         if not broken.any():
             return
         rows, places, limit = rows[broken], places[broken], limit[broken]
-        retried, retried_affine, score, ok = keyframe.track(current, places, affine[rows], s, rows=rows)
-        along = np.abs(((retried - places) * self.tangents[rows]).sum(axis=1))
-        good = ok & (score >= s.min_template_correlation) & (np.linalg.norm(retried - places, axis=1) <= limit) & (
-            along <= s.along_edge_radius_px)
+        good = np.zeros(len(rows), bool)
+        retried, retried_affine = places.copy(), affine[rows]
+        tried = np.flatnonzero(limit > 0)
+        if len(tried):
+            aligned, aligned_affine, score, ok = keyframe.track(current, places[tried], affine[rows[tried]], s,
+                                                                rows=rows[tried])
+            along = np.abs(((aligned - places[tried]) * self.tangents[rows[tried]]).sum(axis=1))
+            good[tried] = ok & (score >= s.min_template_correlation) & (
+                np.linalg.norm(aligned - places[tried], axis=1) <= limit[tried]) & (along <= s.along_edge_radius_px)
+            retried[tried], retried_affine[tried] = aligned, aligned_affine
         estimate[rows] = np.where(good[:, None], retried, places)
         affine[rows[good]] = retried_affine[good]
         flags[rows[good]] = (flags[rows[good]] & ~np.uint8(LOST)) | REFINED

@@ -10,7 +10,7 @@ from talkmesh.metrics import face_width, lip_vertex_error
 
 def prepared_rig(rig):
     """The rig as meshik_prepare writes it: its neutral and shapes, faces, feature vertices."""
-    return {"vertices": np.concatenate([rig.neutral[None], rig.neutral[None] + np.stack(list(rig.shapes.values()))]),
+    return {"vertices": np.concatenate([rig.neutral[None], rig.pose_sequence(np.eye(len(rig.shapes)))]),
             "faces": np.asarray(rig.faces, np.int64), "handles": np.asarray(rig.feature_vertices), "reference": 0}
 
 

@@ -10,7 +10,7 @@ with to_log(snakemake.log[0]):
     track = read_npz(snakemake.input.track, "rerun the track rule: snakemake --forcerun track_drive track_speech",
                      keys=("points", "stabilized_points", "image_size"))
     points = track["points"] if moving_head else track["stabilized_points"]
-    # the meshik section's settings (space, constraint_weight, depth, smoothing, weight_bounds) for this kind
+    # the meshik section's settings for this kind (talkmesh.config.meshik_settings)
     weights = animate(load_prepared(snakemake.input.examples), points, snakemake.output.meshes, **params.settings,
                       head_pose=moving_head, field_of_view_deg=params.field_of_view_deg,
                       image_size=track["image_size"], neutral_frame=None if moving_head else 0,
