@@ -35,7 +35,12 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    distance (0: it is put at its prior's place): unconfirmed, it errs 1.7 px on the demo corpus, against
    0.13 px when aligned and about 1 px for the inner corner it would follow. Chosen on the
    demo corpus (frames 0-359 and nine 100-frame sentences): the mean point error fell by 5-9 %, the 95th
-   percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off.
+   percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off. Along the lip, an outer lip point
+   (corners left out) keeps its place in the contour: where an affine fit of the other outer points' motion
+   since the keyframe puts it, along the head's x axis (``outer_lip_spacing``). The lip's edge looks alike
+   along its length, so its prediction and alignment can slide there together (the upper lip's middle
+   point 5-12 px sideways in 19-28 frames of each demo held-out sentence, flagged aligned); this is checked
+   first, since the inner lips follow the outer contour.
 4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
    tracked forward from a and backward from b, and the two are blended linearly,
    ``P(t) = ((b - t) P_f(t) + (t - a) P_b(t)) / (b - a)``, so the error is zero at every keyframe.
@@ -194,6 +199,7 @@ class TrackerSettings:
     shape_tolerance: float = 0.025
     unconfirmed_shape_factor: float = 2.0
     unconfirmed_corner_factor: float = 0.0
+    outer_lip_spacing: bool = True
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -643,6 +649,9 @@ class _Stepper:
         outer corners (from the inner corners), then the inner lips (from their outer lip, where that was
         aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
+        if self.s.outer_lip_spacing:
+            rows, places = prior.along_outer_lip(estimate)
+            self.realign(current, keyframe, affine, estimate, flags, rows, places, prior.limit)
         rows, places = prior.corners(estimate)
         limits = prior.limit * np.where((flags[rows] & REFINED) != 0, 1.0, self.s.unconfirmed_corner_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
@@ -717,6 +726,23 @@ class _ShapePrior:
         the anchors' current places: (r, 2)."""
         offsets = self.keyframe[rows] - np.einsum("rm,rmd->rd", weights, self.keyframe[anchors])
         return np.einsum("rm,rmd->rd", weights, estimate[anchors]) + offsets @ self.turn.T
+
+    def along_outer_lip(self, estimate):
+        """Outer lip points (corners left out) moved along the lip to where the rest of the outer contour puts
+        them: each point's keyframe place carried by an affine fit of the other outer points' motion since
+        the keyframe, its component along the lip (the head's x axis) only: (rows (10,), places (10, 2))."""
+        contour = np.array(OUTER_LIP)
+        rows = np.array([i for i in OUTER_LIP if i not in MOUTH_CORNERS])
+        along = self.turn @ (1.0, 0.0)
+        along /= max(np.linalg.norm(along), 1e-12)
+        places = np.empty((len(rows), 2))
+        for k, row in enumerate(rows):
+            others = contour[contour != row]
+            source = np.column_stack([self.keyframe[others], np.ones(len(others))])
+            motion = np.linalg.lstsq(source, estimate[others], rcond=None)[0]
+            carried = np.append(self.keyframe[row], 1.0) @ motion
+            places[k] = estimate[row] + ((carried - estimate[row]) @ along) * along
+        return rows, places
 
     def corners(self, estimate):
         """Outer corners from the inner corners (:data:`CORNER_PAIRS`): (rows (2,), places (2, 2))."""

@@ -308,3 +308,32 @@ def test_shape_prior_keeps_a_studio_render_closer_to_the_truth(studio_take):
     # measured 0.282 px against 0.312 px, the same worst point (6.68 px)
     assert error.mean() < plain.mean() and error.max() <= plain.max() + 0.25
     assert not (without.flags & track.PRIOR).any()
+
+
+def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
+    keyframe_points = _mouth_layout()
+    # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
+    angle = np.radians(3.0)
+    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    posed = keyframe_points.copy()
+    posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
+    posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
+    moved = posed @ linear.T + (6.0, -4.0)
+    prior = track._ShapePrior(keyframe_points, moved, 0.025)
+    rows, places = prior.along_outer_lip(moved)
+    assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
+    np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # the true layout keeps its places
+    # the upper lip's middle slid 8 px along the lip (its prediction and its alignment both)
+    middle = FEATURE_INDEX["lip_outer_upper_middle"]
+    slid = moved.copy()
+    slid[middle] += linear @ (8.0, 0.0)
+    rows, places = prior.along_outer_lip(slid)
+    row = list(rows).index(middle)
+    np.testing.assert_allclose(places[row], moved[middle], atol=1e-6)
+    others = np.arange(len(rows)) != row
+    assert np.linalg.norm(places[others] - slid[rows[others]], axis=1).max() < prior.limit  # they stay put
+    # moved across the lip (the lip opening) a point keeps its place: only the component along the lip counts
+    lowered = moved.copy()
+    lowered[middle] += linear @ (0.0, 3.0)
+    _, places = prior.along_outer_lip(lowered)
+    np.testing.assert_allclose(places[row], lowered[middle], atol=1e-6)
