@@ -37,10 +37,11 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    demo corpus (frames 0-359 and nine 100-frame sentences): the mean point error fell by 5-9 %, the 95th
    percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off. Along the lip, an outer lip point
    (corners left out) keeps its place in the contour: where an affine fit of the other outer points' motion
-   since the keyframe puts it, along the head's x axis (``outer_lip_spacing``). The lip's edge looks alike
-   along its length, so its prediction and alignment can slide there together (the upper lip's middle
-   point 5-12 px sideways in 19-28 frames of each demo held-out sentence, flagged aligned); this is checked
-   first, since the inner lips follow the outer contour.
+   since the keyframe puts it, along the head's x axis, within ``outer_lip_spacing`` times the distance (0 turns
+   this off). The lip's edge looks alike along its length, so its prediction and alignment can slide there
+   together (the upper lip's middle point 5-12 px sideways in 19-28 frames of each demo held-out sentence,
+   flagged aligned); this is checked first, since the inner lips follow the outer contour. A factor of 1 gave
+   the lower point error on the demo's held-out renders (0.419 px, against 0.428 at 2 and 0.432 without).
 4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
    tracked forward from a and backward from b, and the two are blended linearly,
    ``P(t) = ((b - t) P_f(t) + (t - a) P_b(t)) / (b - a)``, so the error is zero at every keyframe.
@@ -199,7 +200,7 @@ class TrackerSettings:
     shape_tolerance: float = 0.025
     unconfirmed_shape_factor: float = 2.0
     unconfirmed_corner_factor: float = 0.0
-    outer_lip_spacing: bool = True
+    outer_lip_spacing: float = 1.0
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -651,7 +652,8 @@ class _Stepper:
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         if self.s.outer_lip_spacing:
             rows, places = prior.along_outer_lip(estimate)
-            self.realign(current, keyframe, affine, estimate, flags, rows, places, prior.limit)
+            self.realign(current, keyframe, affine, estimate, flags, rows, places,
+                         self.s.outer_lip_spacing * prior.limit)
         rows, places = prior.corners(estimate)
         limits = prior.limit * np.where((flags[rows] & REFINED) != 0, 1.0, self.s.unconfirmed_corner_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
