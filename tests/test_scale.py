@@ -23,17 +23,7 @@ def result_digests(results):
     return digests
 
 
-@pytest.fixture(scope="module")
-def cluster_run(repo_root, tmp_path_factory):
-    """The tiny preset through `--executor cluster-generic`: each job submitted by profiles/local-cluster/submit.sh
-    as its own detached process, the executor learning of its end from marker files on the shared folder."""
-    folder = tmp_path_factory.mktemp("cluster")
-    command = ["snakemake", "all", "-s", str(repo_root / "Snakefile"), "--directory", str(folder),
-               "--profile", str(repo_root / "profiles/local-cluster"),
-               "--configfile", str(repo_root / "tests/config/tiny.yaml")]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=3600)
-    assert result.returncode == 0, (result.stdout + result.stderr)[-3000:]
-    return folder, result.stdout + result.stderr
+# cluster_run (the tiny preset through profiles/local-cluster, started as the session starts) is in conftest.py
 
 
 def test_the_cluster_executor_ran_every_job_as_its_own_process(cluster_run):

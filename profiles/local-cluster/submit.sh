@@ -8,6 +8,9 @@ jobscript="$1"
 logs=".snakemake/cluster-logs"
 mkdir -p "$logs"
 name="$(basename "$jobscript" .sh)"
-# setsid: the job is not a child of Snakemake's process group, as on a real cluster node
-setsid bash "$jobscript" > "$logs/$name.out" 2>&1 < /dev/null &
+# set -m: the job runs in a process group of its own, out of reach of signals to Snakemake's, as on a real cluster
+# node. Not setsid: a new session is a new scheduler autogroup on Linux, which would take a full share of the CPU
+# from whatever else runs in this session, whatever the niceness (tests/conftest.py runs this profile niced).
+set -m
+bash "$jobscript" > "$logs/$name.out" 2>&1 < /dev/null &
 echo "$!"
