@@ -14,11 +14,14 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests/config/tiny.yaml"
 CLUSTER_PROFILE = ROOT / "profiles/local-cluster"
 WORKFLOW_RUNS = ("tiny_run", "cluster_run")  # the fixtures below, in the order their tests run
+# the tiny preset's held-out sentences (and the drive videos of their true renders): heldout01, heldout02, ...
+HELD_OUT = [f"heldout{number:02d}" for number in range(1, yaml.safe_load(TINY.read_text())["demo"]["held_out"] + 1)]
 
 
 def data_root():

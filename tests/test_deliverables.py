@@ -9,10 +9,11 @@ import subprocess
 import numpy as np
 import pytest
 
+from conftest import HELD_OUT
 from talkmesh.io.ply import read_ply
 from talkmesh.io.video import VideoReader, probe, run_ffmpeg
 
-CLIPS = [(kind, name) for kind in ("speech", "drive") for name in ("heldout01", "heldout02", "heldout03")]
+CLIPS = [(kind, name) for kind in ("speech", "drive") for name in HELD_OUT]
 
 
 def test_preview_shows_video_and_two_mesh_views_as_h264_with_the_audio(tiny_run):
@@ -78,7 +79,7 @@ def make_report(repo_root, tiny_run, report):
 def test_report_collects_every_figure_and_table(repo_root, tiny_run, tmp_path):
     page = make_report(repo_root, tiny_run, tmp_path / "report.html")
     figures = ["mmm/prototypes.png", "mmm/pca_spectra.png", "metrics.html", "benchmarks.png"]
-    figures += [f"speech/{name}/{figure}" for name in ("heldout01", "heldout02", "heldout03")
+    figures += [f"speech/{name}/{figure}" for name in HELD_OUT
                 for figure in ("alignment.png", "trajectory.png")]
     figures += [f"{kind}/{name}/{figure}" for kind, name in CLIPS for figure in ("tracking.png", "mesh_stills.png")]
     for figure in figures:
@@ -98,7 +99,8 @@ def test_report_opens_in_chromium_without_missing_images(repo_root, tiny_run, tm
                              str(tmp_path / "shot")], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     # 2 figures per utterance, 2 of the MMM, 2 per clip, the measures and the speed figure
-    assert "viewed 22 results, 0 images failed to load, page errors: []" in result.stdout
+    viewed = 2 * len(HELD_OUT) + 2 + 2 * len(CLIPS) + 2
+    assert f"viewed {viewed} results, 0 images failed to load, page errors: []" in result.stdout
 
 
 # --- Blender ------------------------------------------------------------------------------------------------

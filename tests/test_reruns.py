@@ -8,6 +8,8 @@ from collections import Counter
 import pytest
 import yaml
 
+from conftest import HELD_OUT
+
 # (the rule a setting belongs to, a config file changing only that setting), applied over the tiny preset
 SETTINGS = [
     ("demo_record_corpus", {"demo": {"seconds": 11}}),
@@ -100,4 +102,4 @@ def test_a_code_change_to_one_script_reruns_its_rule_and_what_follows_only(repo_
     script.write_text(script.read_text() + "# an edit\n")
     planned = planned_jobs(repo_root, tiny_run.parent, snakefile=workflow / "Snakefile")
     assert planned == downstream_jobs(job_graph, "paste_face")
-    assert planned["paste_face"] == 3 and "synthesize_mouth" not in planned
+    assert planned["paste_face"] == len(HELD_OUT) and "synthesize_mouth" not in planned

@@ -5,6 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from conftest import HELD_OUT
 from talkmesh.io.ply import read_ply
 from talkmesh.io.video import VideoReader, probe
 
@@ -49,7 +50,7 @@ def test_held_out_sentences_are_not_in_the_corpus(tiny_run):
     demo = tiny_run / "demo"
     corpus = set((demo / "corpus.txt").read_text().splitlines())
     held_out = sorted((demo / "heldout").iterdir())
-    assert len(held_out) == 3
+    assert [folder.name for folder in held_out] == HELD_OUT
     for folder in held_out:
         assert folder.joinpath("transcript.txt").read_text().strip() not in corpus
         info = probe(folder / "video.mp4")
@@ -78,7 +79,7 @@ def test_corpus_stages_run_and_are_measured(tiny_run):
     assert metrics["stabilize"]["corner_error_mean_px"] < metrics["stabilize"]["unstabilized_corner_error_mean_px"]
     assert metrics["flow"]["warp_back_residual_mean_grey"] < metrics["flow"]["no_flow_residual_mean_grey"]
     assert metrics["align"]["word_boundaries_within_40ms"] > 0.6
-    for utterance in ("heldout01", "heldout02", "heldout03"):
+    for utterance in HELD_OUT:
         assert (tiny_run / f"speech/{utterance}/alignment.TextGrid").exists()
 
 
@@ -141,7 +142,7 @@ def test_the_studio_films_the_ict_face_model_as_its_rig(repo_root, tmp_path):
 
 
 def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
-    for name in ("heldout01", "heldout02", "heldout03"):
+    for name in HELD_OUT:
         frame_count = VideoReader(tiny_run / f"demo/heldout/{name}/video.mp4").frame_count
         meshes = sorted((tiny_run / f"drive/{name}/meshes").glob("*.ply"))
         assert len(meshes) == frame_count and meshes[0].name == "000000.ply"
@@ -151,7 +152,7 @@ def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
         with np.load(tiny_run / f"drive/{name}/track.npz") as track:
             assert track["points"].shape == (frame_count, 48, 2)
     track = json.loads((tiny_run / "metrics/track.json").read_text())
-    assert track["point_error_mean_px"] < 5.0  # measured 0.79 px at this preset's 320x240
+    assert track["point_error_mean_px"] < 5.0  # measured 0.58 px at this preset's 320x240
     meshik = json.loads((tiny_run / "metrics/meshik.json").read_text())
     assert meshik["lip_vertex_error_percent"] < meshik["neutral_baseline_lip_vertex_error_percent"]
     assert np.isfinite(meshik["mean_viseme_baseline_lip_vertex_error_percent"])
@@ -160,7 +161,7 @@ def test_drive_gives_one_mesh_per_frame_of_each_held_out_render(tiny_run):
 def test_speech_path_gives_a_face_video_and_one_mesh_per_frame(tiny_run):
     mmm = json.loads((tiny_run / "metrics/mmm.json").read_text())
     assert mmm["analysis_psnr_test_mean_db"] > 25  # measured 30.1 dB at this preset
-    for name in ("heldout01", "heldout02", "heldout03"):
+    for name in HELD_OUT:
         speech = tiny_run / f"speech/{name}"
         info = probe(speech / "face.mp4")
         assert info["video"]["codec"] == "h264" and info["audio"]["codec"] == "aac"
@@ -203,7 +204,7 @@ def test_a_trajectory_edit_reruns_training_and_synthesis_not_the_corpus_analysis
 
 
 def test_synthesized_mouths_are_measured_against_the_true_renders_beside_the_baseline(tiny_run):
-    for name in ("heldout01", "heldout02", "heldout03"):
+    for name in HELD_OUT:
         figures = json.loads((tiny_run / f"speech/{name}/mmm_metrics.json").read_text())
         synthesized = VideoReader(tiny_run / f"speech/{name}/mouth.mkv").frame_count  # the alignment's length
         assert VideoReader(tiny_run / f"speech/{name}/mouth_viseme_lookup.mkv").frame_count == synthesized
@@ -214,7 +215,8 @@ def test_synthesized_mouths_are_measured_against_the_true_renders_beside_the_bas
         for measure in ("mouth_psnr_db", "mouth_ssim", "lip_landmark_error_percent", "closures_closed_fraction",
                         "lag_frames_max_abs"):
             assert np.isfinite(video[f"{method}_{measure}"])
-    # measured at this preset (10 s of corpus): 25.4 dB against the baseline's 23.6, 2.6% of the mouth width, no lag
+    # measured at this preset (10 s of corpus, 2 sentences): 25.1 dB against the baseline's 22.9, 2.7% of the mouth
+    # width, no lag, 13 closures
     assert video["trajectory_mouth_psnr_db"] > video["viseme_lookup_mouth_psnr_db"] + 0.5
     assert video["trajectory_mouth_ssim"] > video["viseme_lookup_mouth_ssim"]
     assert video["trajectory_lip_landmark_error_percent"] < 5.0
