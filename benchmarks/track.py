@@ -7,7 +7,8 @@ demo``). Prints the figures and writes ``results/benchmarks/track.json``:
 - ``error_mean_px``, ``error_p95_px``, and the same in % of the inter-ocular distance (outer eye corners, frame 0);
 - ``drift_px_per_100_frames``: slope of the per-frame mean error over time;
 - per region (inner lips and the rest), and the same figures for variants: chained only (the keyframe
-  alignment never accepted), and without the one-sided windows of the boundary points.
+  alignment never accepted), without the one-sided windows of the boundary points, and without the outer
+  lip points' place along the lip (``outer_lip_spacing=0``).
 """
 import sys
 import time
@@ -60,6 +61,7 @@ def main():
     figures = {"videos": [str(v.relative_to(ROOT)) for v, _ in videos], **measure(videos)}
     figures["chained_only"] = measure(videos, min_template_correlation=2.0)
     figures["without_boundary_windows"] = measure(videos, boundary_windows=False)
+    figures["without_outer_lip_spacing"] = measure(videos, outer_lip_spacing=0)
     return write_result("track", figures)
 
 
