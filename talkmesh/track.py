@@ -647,8 +647,9 @@ class _Stepper:
 
     def keep_shape(self, current, keyframe, affine, estimate, flags):
         """Bring mouth points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the
-        outer corners (from the inner corners), then the inner lips (from their outer lip, where that was
-        aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        outer lip points along the lip (from the rest of the outer contour), then the outer corners (from the
+        inner corners), then the inner lips (from their outer lip, where that was aligned). ``affine``,
+        ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         if self.s.outer_lip_spacing:
             rows, places = prior.along_outer_lip(estimate)
