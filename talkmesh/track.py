@@ -118,6 +118,10 @@ LIP_THICKNESS = (
     *((FEATURE_INDEX[name], _LOWER_OUTER) for name in ("lip_inner_lower_3", "lip_inner_lower_middle",
                                                         "lip_inner_lower_1")),
 )
+# Along the lip, each outer lip point (corners left out) keeps the place an affine fit of the other outer
+# points' motion since the keyframe gives it.
+OUTER_LIP_SPACING = tuple(((row,), tuple(i for i in OUTER_LIP if i != row)) for row in OUTER_LIP
+                          if row not in MOUTH_CORNERS)
 CORNER_PAIRS = ((FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_inner_right_corner"]),
                 (FEATURE_INDEX["lip_outer_left_corner"], FEATURE_INDEX["lip_inner_left_corner"]))
 # Points that move with the head only: their similarity since the keyframe turns and scales the offsets. Unlike
@@ -688,11 +692,11 @@ class _Stepper:
         flags[rows[~good]] = (flags[rows[~good]] & ~np.uint8(REFINED)) | PRIOR
 
 
-def _supported_starts(keyframe_points, estimate):
-    """Where each point of :data:`SUPPORTS` is if it moved with its support since the keyframe (an affine fit
-    of the support points' motion): (rows (r,), starts (r, 2))."""
+def _supported_starts(keyframe_points, estimate, supports=SUPPORTS):
+    """Where each point of ``supports`` ((members, support) pairs, :data:`SUPPORTS` by default) is if it moved
+    with its support since the keyframe (an affine fit of the support points' motion): (rows (r,), starts (r, 2))."""
     rows, starts = [], []
-    for members, support in SUPPORTS:
+    for members, support in supports:
         source = np.column_stack([keyframe_points[list(support)], np.ones(len(support))])
         motion = np.linalg.lstsq(source, estimate[list(support)], rcond=None)[0]
         rows += members
@@ -732,20 +736,11 @@ class _ShapePrior:
 
     def along_outer_lip(self, estimate):
         """Outer lip points (corners left out) moved along the lip to where the rest of the outer contour puts
-        them: each point's keyframe place carried by an affine fit of the other outer points' motion since
-        the keyframe, its component along the lip (the head's x axis) only: (rows (10,), places (10, 2))."""
-        contour = np.array(OUTER_LIP)
-        rows = np.array([i for i in OUTER_LIP if i not in MOUTH_CORNERS])
+        them (:data:`OUTER_LIP_SPACING`), along the head's x axis only: (rows (10,), places (10, 2))."""
+        rows, carried = _supported_starts(self.keyframe, estimate, OUTER_LIP_SPACING)
         along = self.turn @ (1.0, 0.0)
         along /= max(np.linalg.norm(along), 1e-12)
-        places = np.empty((len(rows), 2))
-        for k, row in enumerate(rows):
-            others = contour[contour != row]
-            source = np.column_stack([self.keyframe[others], np.ones(len(others))])
-            motion = np.linalg.lstsq(source, estimate[others], rcond=None)[0]
-            carried = np.append(self.keyframe[row], 1.0) @ motion
-            places[k] = estimate[row] + ((carried - estimate[row]) @ along) * along
-        return rows, places
+        return rows, estimate[rows] + ((carried - estimate[rows]) @ along)[:, None] * along
 
     def corners(self, estimate):
         """Outer corners from the inner corners (:data:`CORNER_PAIRS`): (rows (2,), places (2, 2))."""

@@ -108,6 +108,14 @@ class WorkflowRuns:
             self.runs[kind] = BackgroundRun(folder, workflow_command(folder, *options), niceness)
         return self.runs[kind]
 
+    def finished(self, kind):
+        """The run's folder and its Snakemake output once it has ended (started now if it was not), which it
+        must have done without error."""
+        run = self.start(kind)
+        code, output = run.finish()
+        assert code == 0, output[-3000:]
+        return run.folder, output
+
     def stop(self):
         for run in self.runs.values():
             run.stop()
@@ -137,10 +145,7 @@ def tiny_run(workflow_runs):
     """
     if os.environ.get("TALKMESH_TINY_RUN"):
         return Path(os.environ["TALKMESH_TINY_RUN"]) / "results"
-    run = workflow_runs.start("local")
-    code, output = run.finish()
-    assert code == 0, output[-3000:]
-    return run.folder / "results"
+    return workflow_runs.finished("local")[0] / "results"
 
 
 @pytest.fixture(scope="session")
@@ -148,7 +153,4 @@ def cluster_run(workflow_runs):
     """The tiny preset through `--executor cluster-generic` (profiles/local-cluster): each job submitted by its
     submit.sh as its own detached process, the executor learning of its end from marker files on the shared
     folder. The run's folder and its Snakemake output."""
-    run = workflow_runs.start("cluster")
-    code, output = run.finish()
-    assert code == 0, output[-3000:]
-    return run.folder, output
+    return workflow_runs.finished("cluster")
