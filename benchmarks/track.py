@@ -6,9 +6,10 @@ demo``). Prints the figures and writes ``results/benchmarks/track.json``:
 - ``frames_per_s``: :func:`talkmesh.track.track_points` including decoding, one stream;
 - ``error_mean_px``, ``error_p95_px``, and the same in % of the inter-ocular distance (outer eye corners, frame 0);
 - ``drift_px_per_100_frames``: slope of the per-frame mean error over time;
-- per region (inner lips and the rest), and the same figures for variants: chained only (the keyframe
-  alignment never accepted), without the one-sided windows of the boundary points, and without the outer
-  lip points' place along the lip (``outer_lip_spacing=0``).
+- per region (inner lips and the rest), the eye tops in blinks (frames where an eye's true opening is under
+  60 % of its median), and the same figures for variants: chained only (the keyframe alignment never
+  accepted), without the one-sided windows of the boundary points, without the outer lip points' place
+  along the lip (``outer_lip_spacing=0``), and without the eyelids' own prediction (``lid_windows=False``).
 """
 import sys
 import time
@@ -19,14 +20,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_result  # noqa: E402
 from talkmesh import track  # noqa: E402
-from talkmesh.features import EYE_OUTER_CORNERS, INNER_LIP  # noqa: E402
+from talkmesh.features import EYE_OUTER_CORNERS, FEATURE_INDEX, INNER_LIP  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "results" / "demo"
 
 
 def measure(videos, **settings):
-    errors, drifts, frames, seconds, interocular = [], [], 0, 0.0, []
+    errors, drifts, frames, seconds, interocular, blinks = [], [], 0, 0.0, [], []
     for video, truth_path in videos:
         with np.load(truth_path) as truth:
             points = truth["points"]
@@ -39,6 +40,10 @@ def measure(videos, **settings):
         per_frame = error.mean(axis=1)
         drifts.append(np.polyfit(np.arange(len(per_frame)), per_frame, 1)[0] * 100)
         interocular.append(np.linalg.norm(points[0, EYE_OUTER_CORNERS[0]] - points[0, EYE_OUTER_CORNERS[1]]))
+        for side in ("right", "left"):
+            top, bottom = FEATURE_INDEX[f"{side}_eye_top"], FEATURE_INDEX[f"{side}_eye_bottom"]
+            opening = np.linalg.norm(points[:, top] - points[:, bottom], axis=1)
+            blinks.append(error[opening < 0.6 * np.median(opening), top])
     error = np.concatenate(errors)
     scale = 100 / np.mean(interocular)
     others = np.setdiff1d(np.arange(48), INNER_LIP)
@@ -48,6 +53,7 @@ def measure(videos, **settings):
             "error_p95_pct_interocular": round(float(np.percentile(error, 95) * scale), 3),
             "error_mean_px_without_inner_lip": round(float(error[:, others].mean()), 3),
             "error_mean_px_inner_lip": round(float(error[:, list(INNER_LIP)].mean()), 3),
+            "error_mean_px_eye_tops_in_blinks": round(float(np.concatenate(blinks).mean()), 3),
             "drift_px_per_100_frames": round(float(np.mean(drifts)), 3)}
 
 
@@ -62,6 +68,7 @@ def main():
     figures["chained_only"] = measure(videos, min_template_correlation=2.0)
     figures["without_boundary_windows"] = measure(videos, boundary_windows=False)
     figures["without_outer_lip_spacing"] = measure(videos, outer_lip_spacing=0)
+    figures["without_lid_windows"] = measure(videos, lid_windows=False)
     return write_result("track", figures)
 
 

@@ -9,7 +9,10 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    (``cv2.DISOpticalFlow`` on the points' box, sampled with bilinear ``cv2.remap``) and is flagged ``DENSE``;
    when the dense flow's own round trip fails too, or the patch has no texture, it is ``LOST``. The inner
    lips always take the dense flow (a full LK window there mixes the lip's motion with the cavity's), and
-   along their edge they follow an affine fit of the outer lip's motion since the keyframe.
+   along their edge they follow an affine fit of the outer lip's motion since the keyframe. The eyelid
+   points are predicted by aligning the lid's side of their window in frame t-1 with frame t (``lid_windows``):
+   in a blink the lid slides over an eye that stays, then disappears. On a studio take's blink that brought
+   the eye tops' error from 3.0 to 0.95 px; on the demo's held-out renders, 6.8 to 3.7 px in blink frames.
 2. **Alignment with the keyframe** (drift control): every point's window of the last keyframe (frame 0 or
    the latest correction) is aligned with frame t by inverse-compositional Lucas-Kanade with an affine warp
    and a gain and bias (:class:`_Template`), started at the prediction and at the point's previous warp,
@@ -133,6 +136,10 @@ HEAD_POINTS = tuple(FEATURE_INDEX[name] for name in (
 # The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
 # level coarser.
 MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)
+# In a blink an eyelid margin moves up to 6 px a frame while the eye under it stays, then disappears: a full
+# window sees two motions and fails. The lid's side of the window moves with the lid.
+EYELIDS = tuple(FEATURE_INDEX[name] for name in ("right_eye_top", "right_eye_bottom", "left_eye_top",
+                                                 "left_eye_bottom"))
 
 _CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
                     "and after the frames where tracking fails, or cut the video there")
@@ -205,6 +212,7 @@ class TrackerSettings:
     unconfirmed_shape_factor: float = 2.0
     unconfirmed_corner_factor: float = 0.0
     outer_lip_spacing: float = 1.0
+    lid_windows: bool = True
 
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -544,6 +552,7 @@ class _Stepper:
         self.tangents = np.zeros((POINT_COUNT, 2))  # unit vector along a one-sided window's edge
         for row, (x_sign, y_sign) in self.sides.items():
             self.tangents[row] = (abs(y_sign), abs(x_sign))
+        self.lids = np.array(EYELIDS if settings.lid_windows and settings.boundary_windows else (), np.int64)
 
     def frame(self, gray):
         return _Frame(gray, int(self.point_levels.max()))
@@ -611,6 +620,8 @@ class _Stepper:
             similar = _correlation(previous.levels[0][0], points[dense], current.levels[0][0], moved, s.window_px)
             unreliable = ~((dense_error <= s.lost_fb_px) & (similar >= s.min_correlation))
             flags[np.flatnonzero(dense)[unreliable]] |= LOST
+        if len(self.lids):
+            self.follow_lids(previous, current, points, estimate, flags)
         flags[self.texture(current.levels[0][0], estimate) < s.min_texture] |= LOST
         if template is not None:
             keyframe, affine = template
@@ -648,6 +659,21 @@ class _Stepper:
             if s.shape_tolerance and len(self.inner_lip):
                 self.keep_shape(current, keyframe, affine, estimate, flags)
         return estimate, flags, fb_error.astype(np.float32)
+
+    def follow_lids(self, previous, current, points, estimate, flags):
+        """Predict the eyelid points (:data:`EYELIDS`) by aligning the lid's side of their windows in
+        ``previous`` (:data:`BOUNDARY_SIDES`) with ``current``, from where they were, over as many pyramid
+        levels as the mouth's. Where that alignment correlates at ``min_template_correlation`` it replaces the
+        prediction, and the point's DENSE and LOST flags. ``estimate`` and ``flags`` (48, ...) are updated in
+        place."""
+        lids = self.lids
+        levels = np.full(len(lids), self.s.mouth_template_levels, np.int64)
+        sides = {index: self.sides[row] for index, row in enumerate(lids)}
+        moved, _, score, ok = _Template(previous, points[lids], self.s, levels, sides, set()).track(
+            current, points[lids], np.tile(np.eye(2), (len(lids), 1, 1)), self.s)
+        followed = ok & (score >= self.s.min_template_correlation)
+        estimate[lids[followed]] = moved[followed]
+        flags[lids[followed]] &= ~np.uint8(DENSE | LOST)
 
     def keep_shape(self, current, keyframe, affine, estimate, flags):
         """Bring mouth points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the

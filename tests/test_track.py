@@ -310,6 +310,27 @@ def test_shape_prior_keeps_a_studio_render_closer_to_the_truth(studio_take):
     assert not (without.flags & track.PRIOR).any()
 
 
+def test_eyelids_follow_a_blink_in_a_studio_render(rig):
+    from talkmesh.studio import performance
+    from talkmesh.studio.film import Filming
+
+    camera = performance.studio_camera(640, 480)
+    truth = performance.perform(rig, performance.speak(["Bob bought a big map."]), camera, seed=7)
+    frames, points = list(Filming(rig, truth, camera, seed=7).frames(0, 30)), truth["points"][:30]
+    tops = [FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["left_eye_top"]]
+    opening = np.linalg.norm(points[:, tops] - points[:, [FEATURE_INDEX["right_eye_bottom"],
+                                                          FEATURE_INDEX["left_eye_bottom"]]], axis=2)
+    blink = np.arange(17, 25)  # this take's lids close in frames 18-20 and open by frame 23
+    assert opening[19].max() < 0.3 * opening[0].min()
+    error = errors(track.track_points(frames, points[0]), points)[blink][:, tops]
+    full = errors(track.track_points(frames, points[0], lid_windows=False), points)[blink][:, tops]
+    print(f"eye tops in the blink: {error.mean():.2f} px (max {error.max():.1f}), "
+          f"full windows {full.mean():.2f} px (max {full.max():.1f})")
+    # measured 0.95 px (max 2.4) against 3.02 px (max 8.6)
+    assert error.mean() <= 1.5 and error.max() <= 3.5
+    assert full.mean() > 2 * error.mean()
+
+
 def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
     keyframe_points = _mouth_layout()
     # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
