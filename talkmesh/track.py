@@ -11,8 +11,10 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    lips always take the dense flow (a full LK window there mixes the lip's motion with the cavity's), and
    along their edge they follow an affine fit of the outer lip's motion since the keyframe. The eyelid
    points are predicted by aligning the lid's side of their window in frame t-1 with frame t (``lid_windows``):
-   in a blink the lid slides over an eye that stays, then disappears. On a studio take's blink that brought
-   the eye tops' error from 3.0 to 0.95 px; on the demo's held-out renders, 6.8 to 3.7 px in blink frames.
+   in a blink the lid slides over an eye that stays, then disappears. Chained from frame to frame, it must
+   also align back within ``lost_fb_px``. On a studio take's blink that brought the eye tops' error from 3.0
+   to 1.7 px; on the demo's held-out renders, 6.8 to 4.8 px in blink frames (``benchmarks/track.py``), for
+   about a third more tracking time.
 2. **Alignment with the keyframe** (drift control): every point's window of the last keyframe (frame 0 or
    the latest correction) is aligned with frame t by inverse-compositional Lucas-Kanade with an affine warp
    and a gain and bias (:class:`_Template`), started at the prediction and at the point's previous warp,
@@ -663,15 +665,20 @@ class _Stepper:
     def follow_lids(self, previous, current, points, estimate, flags):
         """Predict the eyelid points (:data:`EYELIDS`) by aligning the lid's side of their windows in
         ``previous`` (:data:`BOUNDARY_SIDES`) with ``current``, from where they were, over as many pyramid
-        levels as the mouth's. Where that alignment correlates at ``min_template_correlation`` it replaces the
-        prediction, and the point's DENSE and LOST flags. ``estimate`` and ``flags`` (48, ...) are updated in
-        place."""
+        levels as the mouth's. Where that alignment correlates at ``min_template_correlation`` and the
+        alignment back from ``current`` returns within ``lost_fb_px``, it replaces the prediction, and the
+        point's DENSE and LOST flags. ``estimate`` and ``flags`` (48, ...) are updated in place."""
         lids = self.lids
         levels = np.full(len(lids), self.s.mouth_template_levels, np.int64)
         sides = {index: self.sides[row] for index, row in enumerate(lids)}
+        identity = np.tile(np.eye(2), (len(lids), 1, 1))
         moved, _, score, ok = _Template(previous, points[lids], self.s, levels, sides, set()).track(
-            current, points[lids], np.tile(np.eye(2), (len(lids), 1, 1)), self.s)
-        followed = ok & (score >= self.s.min_template_correlation)
+            current, points[lids], identity, self.s)
+        # chained from frame to frame, a wrong alignment would stay: its way back must return
+        back, _, _, back_ok = _Template(current, moved, self.s, levels, sides, set()).track(
+            previous, moved, identity, self.s)
+        followed = ok & back_ok & (score >= self.s.min_template_correlation) & (
+            np.linalg.norm(back - points[lids], axis=1) <= self.s.lost_fb_px)
         estimate[lids[followed]] = moved[followed]
         flags[lids[followed]] &= ~np.uint8(DENSE | LOST)
 
