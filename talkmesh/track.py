@@ -12,8 +12,9 @@ The tracker follows the 48 points of :mod:`talkmesh.features` through a video (a
    along their edge they follow an affine fit of the outer lip's motion since the keyframe. The eyelid
    points are predicted by aligning the lid's side of their window in frame t-1 with frame t (``lid_windows``):
    in a blink the lid slides over an eye that stays, then disappears. Chained from frame to frame, it must
-   also align back within ``lost_fb_px``. On a studio take's blink that brought the eye tops' error from 3.0
-   to 1.7 px; on the demo's held-out renders, 6.8 to 4.8 px in blink frames (``benchmarks/track.py``), for
+   also align back within ``lost_fb_px``; a lid that neither window could follow moves as the other eye's
+   did (the eyes blink together). On a studio take's blink that brought the eye tops' error from 3.0 to
+   1.1 px; on the demo's held-out renders, 6.8 to 4.1 px in blink frames (``benchmarks/track.py``), for
    about a third more tracking time.
 2. **Alignment with the keyframe** (drift control): every point's window of the last keyframe (frame 0 or
    the latest correction) is aligned with frame t by inverse-compositional Lucas-Kanade with an affine warp
@@ -142,6 +143,7 @@ MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)
 # window sees two motions and fails. The lid's side of the window moves with the lid.
 EYELIDS = tuple(FEATURE_INDEX[name] for name in ("right_eye_top", "right_eye_bottom", "left_eye_top",
                                                  "left_eye_bottom"))
+PAIRED_LIDS = EYELIDS[2:] + EYELIDS[:2]  # the other eye's same lid, for each of EYELIDS
 
 _CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
                     "and after the frames where tracking fails, or cut the video there")
@@ -667,7 +669,9 @@ class _Stepper:
         ``previous`` (:data:`BOUNDARY_SIDES`) with ``current``, from where they were, over as many pyramid
         levels as the mouth's. Where that alignment correlates at ``min_template_correlation`` and the
         alignment back from ``current`` returns within ``lost_fb_px``, it replaces the prediction, and the
-        point's DENSE and LOST flags. ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        point's DENSE and LOST flags. A lid whose alignment and LK prediction both failed takes the motion of
+        the other eye's same lid (:data:`PAIRED_LIDS`) where that one was followed. ``estimate`` and
+        ``flags`` (48, ...) are updated in place."""
         lids = self.lids
         levels = np.full(len(lids), self.s.mouth_template_levels, np.int64)
         sides = {index: self.sides[row] for index, row in enumerate(lids)}
@@ -679,6 +683,12 @@ class _Stepper:
             previous, moved, identity, self.s)
         followed = ok & back_ok & (score >= self.s.min_template_correlation) & (
             np.linalg.norm(back - points[lids], axis=1) <= self.s.lost_fb_px)
+        # the eyes blink together: a lid that neither its full window nor its own side could follow (the
+        # closing frame, where the lid's skin stretches over the eye) moves as the other eye's same lid did
+        other = np.array([EYELIDS.index(row) for row in PAIRED_LIDS])
+        borrowed = ~followed & followed[other] & ((flags[lids] & DENSE) != 0)
+        moved[borrowed] = points[lids[borrowed]] + (moved - points[lids])[other[borrowed]]
+        followed |= borrowed
         estimate[lids[followed]] = moved[followed]
         flags[lids[followed]] &= ~np.uint8(DENSE | LOST)
 

@@ -326,9 +326,9 @@ def test_eyelids_follow_a_blink_in_a_studio_render(rig):
     full = errors(track.track_points(frames, points[0], lid_windows=False), points)[blink][:, tops]
     print(f"eye tops in the blink: {error.mean():.2f} px (max {error.max():.1f}), "
           f"full windows {full.mean():.2f} px (max {full.max():.1f})")
-    # measured 1.70 px (max 4.8) against 3.02 px (max 8.6)
-    assert error.mean() <= 2.2 and error.max() <= 6.0
-    assert full.mean() > 1.5 * error.mean()
+    # measured 1.10 px (max 2.4) against 3.02 px (max 8.6)
+    assert error.mean() <= 1.6 and error.max() <= 4.0
+    assert full.mean() > 2 * error.mean()
 
 
 def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
