@@ -670,8 +670,8 @@ class _Stepper:
         levels as the mouth's. Where that alignment correlates at ``min_template_correlation`` and the
         alignment back from ``current`` returns within ``lost_fb_px``, it replaces the prediction, and the
         point's DENSE and LOST flags. A lid whose alignment and LK prediction both failed takes the motion of
-        the other eye's same lid (:data:`PAIRED_LIDS`) where that one was followed. ``estimate`` and
-        ``flags`` (48, ...) are updated in place."""
+        the other eye's same lid (:data:`PAIRED_LIDS`) where that one was followed, and stays DENSE.
+        ``estimate`` and ``flags`` (48, ...) are updated in place."""
         lids = self.lids
         levels = np.full(len(lids), self.s.mouth_template_levels, np.int64)
         sides = {index: self.sides[row] for index, row in enumerate(lids)}
@@ -688,9 +688,9 @@ class _Stepper:
         other = np.array([EYELIDS.index(row) for row in PAIRED_LIDS])
         borrowed = ~followed & followed[other] & ((flags[lids] & DENSE) != 0)
         moved[borrowed] = points[lids[borrowed]] + (moved - points[lids])[other[borrowed]]
-        followed |= borrowed
-        estimate[lids[followed]] = moved[followed]
+        estimate[lids[followed | borrowed]] = moved[followed | borrowed]
         flags[lids[followed]] &= ~np.uint8(DENSE | LOST)
+        flags[lids[borrowed]] &= ~np.uint8(LOST)  # its own windows failed: it stays DENSE
 
     def keep_shape(self, current, keyframe, affine, estimate, flags):
         """Bring mouth points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the
