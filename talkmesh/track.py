@@ -557,6 +557,11 @@ class _Stepper:
         for row, (x_sign, y_sign) in self.sides.items():
             self.tangents[row] = (abs(y_sign), abs(x_sign))
         self.lids = np.array(EYELIDS if settings.lid_windows and settings.boundary_windows else (), np.int64)
+        # what follow_lids needs of them, the same every frame: their pyramid levels, window sides (by position
+        # in self.lids), and each one's position of the other eye's same lid
+        self.lid_levels = np.full(len(self.lids), settings.mouth_template_levels, np.int64)
+        self.lid_sides = {index: self.sides[row] for index, row in enumerate(self.lids)}
+        self.lid_pairs = np.array([EYELIDS.index(row) for row in PAIRED_LIDS] if len(self.lids) else (), np.int64)
 
     def frame(self, gray):
         return _Frame(gray, int(self.point_levels.max()))
@@ -672,20 +677,17 @@ class _Stepper:
         point's DENSE and LOST flags. A lid whose alignment and LK prediction both failed takes the motion of
         the other eye's same lid (:data:`PAIRED_LIDS`) where that one was followed, and stays DENSE.
         ``estimate`` and ``flags`` (48, ...) are updated in place."""
-        lids = self.lids
-        levels = np.full(len(lids), self.s.mouth_template_levels, np.int64)
-        sides = {index: self.sides[row] for index, row in enumerate(lids)}
+        lids, other = self.lids, self.lid_pairs
         identity = np.tile(np.eye(2), (len(lids), 1, 1))
-        moved, _, score, ok = _Template(previous, points[lids], self.s, levels, sides, set()).track(
-            current, points[lids], identity, self.s)
+        moved, _, score, ok = _Template(previous, points[lids], self.s, self.lid_levels, self.lid_sides,
+                                        set()).track(current, points[lids], identity, self.s)
         # chained from frame to frame, a wrong alignment would stay: its way back must return
-        back, _, _, back_ok = _Template(current, moved, self.s, levels, sides, set()).track(
+        back, _, _, back_ok = _Template(current, moved, self.s, self.lid_levels, self.lid_sides, set()).track(
             previous, moved, identity, self.s)
         followed = ok & back_ok & (score >= self.s.min_template_correlation) & (
             np.linalg.norm(back - points[lids], axis=1) <= self.s.lost_fb_px)
         # the eyes blink together: a lid that neither its full window nor its own side could follow (the
         # closing frame, where the lid's skin stretches over the eye) moves as the other eye's same lid did
-        other = np.array([EYELIDS.index(row) for row in PAIRED_LIDS])
         borrowed = ~followed & followed[other] & ((flags[lids] & DENSE) != 0)
         moved[borrowed] = points[lids[borrowed]] + (moved - points[lids])[other[borrowed]]
         estimate[lids[followed | borrowed]] = moved[followed | borrowed]

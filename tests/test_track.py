@@ -185,17 +185,20 @@ def test_automatic_points_without_mediapipe_say_how_to_install_it():
         track.initial_points_automatic(np.zeros((240, 320, 3), np.uint8))
 
 
-@pytest.fixture(scope="module")
-def studio_take(rig):
-    """40 frames of a 640x480 studio render of one sentence, with the true points."""
+def render_take(rig, seed, count):
+    """The first ``count`` frames of a 640x480 studio take of one sentence (BGR), and their true points."""
     from talkmesh.studio import performance
     from talkmesh.studio.film import Filming
 
-    speech = performance.speak(["Bob bought a big map."])
     camera = performance.studio_camera(640, 480)
-    truth = performance.perform(rig, speech, camera, seed=4)
-    filming = Filming(rig, truth, camera, seed=4)
-    return list(filming.frames(0, 40)), truth["points"][:40]
+    truth = performance.perform(rig, performance.speak(["Bob bought a big map."]), camera, seed=seed)
+    return list(Filming(rig, truth, camera, seed=seed).frames(0, count)), truth["points"][:count]
+
+
+@pytest.fixture(scope="module")
+def studio_take(rig):
+    """40 frames of a 640x480 studio render of one sentence, with the true points."""
+    return render_take(rig, seed=4, count=40)
 
 
 def test_tracks_a_studio_render_within_half_a_pixel_without_drift(studio_take):
@@ -305,18 +308,13 @@ def test_shape_prior_keeps_a_studio_render_closer_to_the_truth(studio_take):
     error, plain = errors(with_prior, truth)[:, mouth], errors(without, truth)[:, mouth]
     print(f"mouth error with the shape prior {error.mean():.3f} px (max {error.max():.2f}), "
           f"without {plain.mean():.3f} px (max {plain.max():.2f})")
-    # measured 0.282 px against 0.312 px, the same worst point (6.68 px)
+    # measured 0.221 px (max 3.40) against 0.261 px (max 6.68)
     assert error.mean() < plain.mean() and error.max() <= plain.max() + 0.25
     assert not (without.flags & track.PRIOR).any()
 
 
 def test_eyelids_follow_a_blink_in_a_studio_render(rig):
-    from talkmesh.studio import performance
-    from talkmesh.studio.film import Filming
-
-    camera = performance.studio_camera(640, 480)
-    truth = performance.perform(rig, performance.speak(["Bob bought a big map."]), camera, seed=7)
-    frames, points = list(Filming(rig, truth, camera, seed=7).frames(0, 30)), truth["points"][:30]
+    frames, points = render_take(rig, seed=7, count=30)
     tops = [FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["left_eye_top"]]
     opening = np.linalg.norm(points[:, tops] - points[:, [FEATURE_INDEX["right_eye_bottom"],
                                                           FEATURE_INDEX["left_eye_bottom"]]], axis=2)
