@@ -18,6 +18,7 @@ tracking:
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
+  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a phone trajectory model trained on its example weights: demo held-out lip error 0.84 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
@@ -31,6 +32,8 @@ meshik:
     constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
     point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0}  # where the lips meet, out of sight: a video cannot place them
+  corpus:            # the corpus video's own animation (speech_from: corpus_animation) takes the drive settings, then these
+    constraint_weight: 30    # firmer: the trajectory model averages tracking noise out but keeps a soft solve's bias (corpus test sentences: speech lip error 1.205 -> 1.089 %)
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}

@@ -8,7 +8,8 @@ from scipy.sparse.csgraph import connected_components
 from talkmesh.constraints import (FeatureMapping, PerspectiveHead, camera_matrix, estimate_field_of_view,
                                   remove_head_pose, stabilize_points)
 from talkmesh.errors import InputError
-from talkmesh.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, point_factors
+from talkmesh.features import (EYES_AND_BROWS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, LIPS_JAW_AND_CHIN,
+                                MOUTH_CORNERS, point_factors)
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
@@ -81,7 +82,8 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         From :func:`load_prepared`.
     points : (T, 48, 2) float64
         Tracked points in image pixels.
-    out_folder : str or Path
+    out_folder : str, Path or None
+        Where the meshes go; None writes none (the weights are all that is wanted).
     space : {"linear", "nonlinear"}
     constraint_weight, depth, smoothing, weight_bounds
         As for :class:`talkmesh.meshik.MeshIK`.
@@ -118,14 +120,14 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
                     constraint_weight=constraint_weight, depth=depth, smoothing=smoothing,
                     weight_bounds=weight_bounds, handle_weights=point_factors(point_weights))
-    offsets = vertices - vertices[reference]
+    name = Path(where).parent.name if out_folder is None else Path(out_folder).parent.name  # the clip's, for logs
     if neutral_frame is None:
         neutral_frame = choose_neutral_frame(points)
-        log.info(f"meshik {Path(out_folder).parent.name}: frame {neutral_frame} taken as the neutral expression")
+        log.info(f"meshik {name}: frame {neutral_frame} taken as the neutral expression")
     neutral_handles = vertices[reference][handles]
     if head_pose and field_of_view_deg == "auto":
         field_of_view_deg = estimate_field_of_view(points, neutral_handles, image_size)
-        log.info(f"meshik {Path(out_folder).parent.name}: the camera's field of view "
+        log.info(f"meshik {name}: the camera's field of view "
                  + ("cannot be told from the rigid points (the mesh is not this face): an affine camera"
                     if field_of_view_deg is None else f"estimated at {field_of_view_deg:.1f} degrees"))
     perspective = None
@@ -142,10 +144,10 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         if head_pose:
             points = remove_head_pose(points, neutral_handles, reference=neutral_frame)
         mapping = FeatureMapping.from_neutral(points[neutral_frame], neutral_handles)
-    out_folder = Path(out_folder)
-    out_folder.mkdir(parents=True, exist_ok=True)
+    if out_folder is not None:
+        Path(out_folder).mkdir(parents=True, exist_ok=True)
     weights = []
-    progress = Progress(f"meshik {out_folder.parent.name}", len(points))
+    progress = Progress(f"meshik {name}", len(points))
     for frame, frame_points in enumerate(points):
         if perspective is None:
             solution = solver.solve(mapping.targets(frame_points))
@@ -155,16 +157,75 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
             solver.reset(previous)  # the second pass starts, and is smoothed, from the previous frame too
             solution = solver.solve(mapping.targets(head_points(frame, solution[solved_handles, 2])))
         frame_weights = np.array(solver.weights, dtype=np.float64)
-        # parts no handle reaches (eyeballs, teeth, tongue) follow the example blend of the solved weights
-        blend = frame_weights.copy()
-        blend[reference] = 0.0
-        mesh = vertices[reference] + np.tensordot(blend, offsets, axes=1)
-        mesh[solved] = solution
-        write_ply(out_folder / f"{frame:06d}.ply", mesh, faces)
+        if out_folder is not None:
+            # parts no handle reaches (eyeballs, teeth, tongue) follow the example blend of the solved weights
+            mesh = blend_examples(vertices, reference, frame_weights)
+            mesh[solved] = solution
+            write_ply(Path(out_folder) / f"{frame:06d}.ply", mesh, faces)
         weights.append(frame_weights)
         progress.update()
     progress.close()
     return np.array(weights)
+
+
+def blend_examples(vertices, reference, weights):
+    """The example meshes blended by MeshIK's example weights, as offsets from the reference.
+
+    Parameters
+    ----------
+    vertices : (k, n, 3) float64
+    reference : int
+    weights : (k,) float64
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    blend = np.array(weights, dtype=np.float64)
+    blend[reference] = 0.0
+    return vertices[reference] + np.tensordot(blend, vertices - vertices[reference], axes=1)
+
+
+def upper_face_examples(prepared, ratio=0.25):
+    """The examples that move the eyes and brows and not what speech moves (blinks, brow raises, squints).
+
+    An example counts when its largest feature-vertex offset on the lips, cheeks, jaw and chin is below
+    ``ratio`` times its largest on the eyes and brows.
+
+    Returns
+    -------
+    (k,) bool
+    """
+    vertices, handles, reference = prepared["vertices"], prepared["handles"], int(prepared["reference"])
+    offsets = np.linalg.norm(vertices[:, handles] - vertices[reference, handles], axis=-1)  # (k, 48)
+    upper = offsets[:, list(EYES_AND_BROWS)].max(axis=1)
+    lower = offsets[:, list(LIPS_JAW_AND_CHIN)].max(axis=1)
+    return (upper > 0) & (lower < ratio * upper)
+
+
+def write_blended_meshes(prepared, weights, out_folder):
+    """One ``{frame:06d}.ply`` per row of example weights, each the examples' blend (:func:`blend_examples`).
+
+    In the linear feature space this is the mesh MeshIK builds from these weights with no handle pulling it.
+
+    Parameters
+    ----------
+    prepared : dict
+        From :func:`load_prepared`.
+    weights : (T, k) float64
+    out_folder : str or Path
+    """
+    vertices, faces, reference = prepared["vertices"], prepared["faces"], int(prepared["reference"])
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.ndim != 2 or weights.shape[1] != len(vertices):
+        raise ValueError(f"write_blended_meshes: weights {weights.shape} do not fit {len(vertices)} examples")
+    out_folder = Path(out_folder)
+    out_folder.mkdir(parents=True, exist_ok=True)
+    progress = Progress(f"meshes {out_folder.parent.name}", len(weights))
+    for frame, frame_weights in enumerate(weights):
+        write_ply(out_folder / f"{frame:06d}.ply", blend_examples(vertices, reference, frame_weights), faces)
+        progress.update()
+    progress.close()
 
 
 def _handle_components(vertex_count, faces, handles):
@@ -187,7 +248,7 @@ def _handle_components(vertex_count, faces, handles):
 
 
 def track_video(video_path, out_path, points_path=None, reference_video=None, reference_points_path=None,
-                corrections=None, analysis_size=(320, 240)):
+                corrections=None, analysis_size=(320, 240), head_motion_path=None):
     """Track the 48 points through a video and remove its head motion.
 
     The first frame's points come from ``points_path``, or are carried over from a reference frame whose
@@ -196,6 +257,9 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     by MediaPipe Face Mesh (:func:`talkmesh.track.initial_points_automatic`, an optional extra). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
     motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
     video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size`` (width, height).
+
+    ``head_motion_path`` gives the video's head motion when it is known already (the corpus's
+    ``head_motion.npz``: ``homographies (T, 3, 3)`` at its ``analysis_size``); otherwise it is estimated.
     """
     reader = VideoReader(video_path)
     first = next(iter(reader))[2]
@@ -207,10 +271,19 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
         initial = initial_points_automatic(first, where=f"the drive points of {video_path}")
     keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
     result = track_points(VideoReader(video_path), initial, corrections=keys or None, name=str(video_path))
-    frames = (frame for _, _, frame in VideoReader(video_path))
-    motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
-                                  source=str(video_path))
-    homographies = scale_homographies(motion.homographies, analysis_size, reader.size)
+    if head_motion_path is None:
+        frames = (frame for _, _, frame in VideoReader(video_path))
+        motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
+                                      source=str(video_path))
+        homographies, analysis_size = motion.homographies, tuple(analysis_size)
+    else:
+        motion = read_npz(head_motion_path, "rerun the stabilize rule: snakemake --forcerun stabilize",
+                          keys=("homographies", "analysis_size"))
+        homographies, analysis_size = motion["homographies"], tuple(int(v) for v in motion["analysis_size"])
+        if len(homographies) != len(result.points):
+            raise InputError(head_motion_path, f"holds {len(homographies)} frames, {video_path} "
+                                               f"{len(result.points)}", "rerun it: snakemake --forcerun stabilize")
+    homographies = scale_homographies(homographies, analysis_size, reader.size)
     write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
                          "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
                          "fps": np.float64(reader.fps), "image_size": np.asarray(reader.size, np.int64)})

@@ -50,24 +50,29 @@ def validate_config(config, schema_path):
 
 
 def meshik_settings(config, kind):
-    """The meshik section's solver settings for one kind of input ("speech" or "drive"): drive videos take its
-    ``drive`` overrides. A dict of :func:`talkmesh.animate.animate` keyword arguments."""
-    settings = {key: value for key, value in config["meshik"].items() if key != "drive"}
-    if kind == "drive":
-        settings.update(config["meshik"].get("drive") or {})
+    """The meshik section's solver settings for one kind of input ("speech", "drive" or "corpus"): drive videos
+    take its ``drive`` overrides, the corpus video's own animation those and then its ``corpus`` overrides. A dict
+    of :func:`talkmesh.animate.animate` keyword arguments."""
+    section = config["meshik"]
+    settings = {key: value for key, value in section.items() if key not in ("drive", "corpus", "speech_from")}
+    if kind in ("drive", "corpus"):
+        settings.update(section.get("drive") or {})
+    if kind == "corpus":
+        settings.update(section.get("corpus") or {})
     return settings
 
 
 def _check_point_weights(config):
     """Point names and factors of each kind's ``point_weights``, and the soft handles they need."""
-    for kind in ("speech", "drive"):
+    for kind, blocks in (("speech", ()), ("drive", ("drive",)), ("corpus", ("drive", "corpus"))):
         settings = meshik_settings(config, kind)
-        overridden = kind == "drive" and "point_weights" in (config["meshik"].get("drive") or {})
-        key = f"config key meshik.{'drive.' if overridden else ''}point_weights"
+        # the block the point weights came from: the last override holding them, else the section itself
+        source = [block for block in blocks if "point_weights" in (config["meshik"].get(block) or {})]
+        key = f"config key meshik.{source[-1] + '.' if source else ''}point_weights"
         if point_factors(settings.get("point_weights"), key) is not None and settings.get("constraint_weight") is None:
             raise InputError(key, f"needs soft handles, and the {kind} constraint_weight is null",
-                             "set meshik.constraint_weight (or meshik.drive.constraint_weight) to a number such as "
-                             "0.3, or leave point_weights empty")
+                             "set meshik.constraint_weight (or meshik.drive.constraint_weight, "
+                             "meshik.corpus.constraint_weight) to a number such as 0.3, or leave point_weights empty")
 
 
 def _safe_name(name):

@@ -37,6 +37,9 @@ LEFT_EYE = tuple(range(4, 8))
 MOUTH = tuple(range(18, 38))
 FACE = tuple(range(48))
 
+EYES_AND_BROWS = tuple(range(0, 14))
+LIPS_JAW_AND_CHIN = tuple(range(18, 48))  # the lips, cheeks, jaw line and chin: what speech moves
+
 OUTER_LIP = tuple(range(18, 30))
 INNER_LIP = tuple(range(30, 38))
 INNER_LIP_UPPER_MIDDLE = FEATURE_INDEX["lip_inner_upper_middle"]

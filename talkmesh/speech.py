@@ -63,16 +63,47 @@ def train(analysis_paths, labels_path, out_path, settings=None):
     -------
     dict
         Flat figures for the mmm metrics: analysis PSNR on test frames, trajectory error before and after
-        training and of the viseme-lookup baseline, the trained smoothness.
+        training, the trained smoothness.
     """
-    settings = {**TRAJECTORY_DEFAULTS, **(settings or {})}
     labels = read_frame_labels(labels_path)
     parameters, psnr = read_analysis(analysis_paths)
+    masks, _ = trajectory.corpus_split(labels)
+    trained, figures = train_trajectories(parameters, labels, settings)
+    write_npz(out_path, trained.to_arrays())
+    return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
+            "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
+
+
+def train_trajectories(parameters, labels, settings=None, shared_scale=False):
+    """The trained phoneme models of a corpus's per-frame parameters (the MMM's, or MeshIK's example weights).
+
+    Parameters
+    ----------
+    parameters : (T, d) float64
+        One row per corpus frame.
+    labels : (T,) str
+        The frame phones.
+    settings : dict, optional
+        As for :func:`train`.
+    shared_scale : bool
+        Measure the trajectory error of all dimensions in one unit (the RMS of their standard deviations)
+        instead of each in its own: for commensurable parameters such as example weights, some of which the
+        corpus barely moves.
+
+    Returns
+    -------
+    (trajectory.PhonemeModels, dict)
+        The trained models, and figures: the test sentences' trajectory error before and after training
+        (normalized RMS), the trained smoothness's median, the test frame count.
+    """
+    settings = {**TRAJECTORY_DEFAULTS, **(settings or {})}
     masks, sets = trajectory.corpus_split(labels)
     models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
                                            order=settings["order"], core_fraction=settings["core_fraction"],
                                            prior_frames=settings["prior_frames"])
     models = dataclasses.replace(models, closure_weight=float(settings["closure_weight"]))
+    if shared_scale:
+        models = dataclasses.replace(models, scale=np.full(models.dimensions, np.sqrt(np.mean(models.scale ** 2))))
 
     def pairs(spans):
         return [(labels[a:b], parameters[a:b]) for a, b in spans]
@@ -91,15 +122,12 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         refit = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"]))
         models = dataclasses.replace(models, means=refit.means, sample_means=refit.sample_means)
         trained, report = fit(models)
-    write_npz(out_path, trained.to_arrays())
     count = sum(b - a for a, b in sets["test"]) * models.dimensions
-    figures = {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
-               "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)),
-               "trained_smoothness_median": report["smoothness_median"], "test_frames": int(masks["test"].sum())}
+    figures = {"trained_smoothness_median": report["smoothness_median"], "test_frames": int(masks["test"].sum())}
     for name, candidate in (("untrained", untrained), ("trained", trained)):
         loss = trajectory.trajectory_loss(candidate, pairs(sets["test"]), with_gradient=False)[0]
         figures[f"trajectory_test_nrmse_{name}"] = float(np.sqrt(loss / count))
-    return figures
+    return trained, figures
 
 
 SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
@@ -127,10 +155,7 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     """
     if method not in SYNTHESIS_METHODS:
         raise ValueError(f"unknown synthesis method {method!r}; use one of {SYNTHESIS_METHODS}")
-    labels = read_frame_labels(labels_path)
-    if len(labels) == 0:
-        raise InputError(labels_path, "has zero length: the utterance gives no video frame to animate",
-                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    labels = utterance_labels(labels_path)
     model = mmm.load_model(morphable_path)
     arrays = read_npz(phonemes_path, "rerun the mmm_train rule: snakemake --forcerun mmm_train")
     phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
@@ -144,6 +169,87 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     if parameters_path is not None:
         write_npz(parameters_path, {"parameters": parameters, "method": np.array(method)})
     return parameters
+
+
+def utterance_labels(labels_path):
+    """An utterance's frame phones (T,) str; an utterance shorter than a frame is an input error."""
+    labels = read_frame_labels(labels_path)
+    if len(labels) == 0:
+        raise InputError(labels_path, "has zero length: the utterance gives no video frame to animate",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    return labels
+
+
+def train_weights(weights_path, labels_path, out_path, settings=None):
+    """Phoneme models over MeshIK's example weights: the trajectory model of :func:`train`, trained on the
+    corpus video's own animation (its frames tracked and solved like a drive video's) instead of its MMM
+    parameters, so that speech can be animated without passing through a synthesized video.
+
+    Parameters
+    ----------
+    weights_path : str or Path
+        npz with ``weights (T, k)``: the example weights of every corpus frame.
+    labels_path : str or Path
+        The corpus frame phones (T rows).
+    settings : dict, optional
+        As for :func:`train` (the ``mmm.trajectory`` settings).
+
+    Returns
+    -------
+    dict
+        The trajectory figures of :func:`train_trajectories`.
+    """
+    weights = read_npz(weights_path, "rerun the corpus animation: snakemake --forcerun meshik_corpus",
+                       keys=("weights",))["weights"].astype(np.float64)
+    labels = read_frame_labels(labels_path)
+    if len(weights) != len(labels):
+        raise InputError(weights_path, f"has {len(weights)} frames, the corpus phones {len(labels)} "
+                                       f"({labels_path})",
+                         "rerun the corpus animation: snakemake --forcerun track_corpus")
+    trained, figures = train_trajectories(weights, labels, settings, shared_scale=True)
+    write_npz(out_path, trained.to_arrays())
+    return figures
+
+
+def synthesize_weights(phonemes_path, labels_path, example_count):
+    """An utterance's example weights from its frame phones, by the trajectory model of :func:`train_weights`.
+
+    Returns
+    -------
+    (T, example_count) float64
+    """
+    labels = utterance_labels(labels_path)
+    arrays = read_npz(phonemes_path, "rerun the speech_train rule: snakemake --forcerun speech_train")
+    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
+    if phonemes.dimensions != example_count:
+        raise InputError(phonemes_path, f"models {phonemes.dimensions} example weights, the examples are "
+                                        f"{example_count}", "rerun it: snakemake --forcerun meshik_corpus")
+    return trajectory.synthesize_trajectory(phonemes, labels)
+
+
+def with_background_upper_face(weights, upper_face, corpus_weights, corpus_labels):
+    """Speech's example weights with the eyes and brows of the corpus frames behind the face video.
+
+    The phones say nothing about blinks: the upper-face examples take the weights the corpus animation gave the
+    frames :func:`background_frames` picks, so the meshes blink where the synthesized face video does.
+
+    Parameters
+    ----------
+    weights : (T, k) float64
+        Synthesized from the phones (:func:`synthesize_weights`).
+    upper_face : (k,) bool
+        From :func:`talkmesh.animate.upper_face_examples`.
+    corpus_weights : (Tc, k) float64
+    corpus_labels : (Tc,) str
+
+    Returns
+    -------
+    (T, k) float64
+    """
+    weights = np.array(weights, dtype=np.float64)
+    picks = background_frames(corpus_labels, len(weights))
+    weights[:, upper_face] = np.asarray(corpus_weights, dtype=np.float64)[picks][:, upper_face]
+    return weights
 
 
 def background_frames(labels, frame_count, min_run=15):

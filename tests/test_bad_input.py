@@ -65,6 +65,12 @@ BAD_CONFIGS = [  # (override, the dotted key the message must name)
     ({"meshik": {"point_weights": {"lip_inner_right_corner": -1}}}, "meshik.point_weights"),
     ({"meshik": {"drive": {"point_weights": {"inner_corner": 0}}}}, "meshik.drive.point_weights"),
     ({"meshik": {"constraint_weight": None, "point_weights": {"nose_tip": 0.5}}}, "meshik.point_weights"),
+    ({"meshik": {"speech_from": "video"}}, "meshik.speech_from"),
+    ({"meshik": {"corpus": {"smoothing": -1}}}, "meshik.corpus.smoothing"),
+    # hard handles for the corpus animation, with point weights that need soft ones (the tiny preset's drive
+    # block has none: they come from the section)
+    ({"meshik": {"corpus": {"constraint_weight": None}}}, "meshik.point_weights"),
+    ({"meshik": {"corpus": {"constraint_weight": None, "point_weights": {"chin": 0}}}}, "meshik.corpus.point_weights"),
     ({"tracking": {"field_of_view_deg": 200}}, "tracking.field_of_view_deg"),
     ({"tracking": {"field_of_view_deg": "wide"}}, "tracking.field_of_view_deg"),
     ({"meshes": {"simplify_to": -1}}, "meshes.simplify_to"),

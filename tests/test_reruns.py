@@ -21,7 +21,7 @@ SETTINGS = [
     ("mmm_analyze", {"mmm": {"analysis_prior": 2.0}}),
     ("meshik_prepare", {"meshes": {"simplify_to": 2000}}),
     ("track_drive name: heldout01", {"tracking": {"corrections": {"heldout01": {"5": [[100.0, 100.0]] * 48}}}}),
-    ("meshik", {"meshik": {"smoothing": 0.5}}),
+    ("meshik,meshik_corpus", {"meshik": {"smoothing": 0.5}}),  # the corpus animation is solved like a drive video
 ]
 
 
@@ -61,11 +61,13 @@ def job_graph(repo_root, tiny_run):
 def downstream_jobs(job_graph, rule):
     """{rule: job count} of every job of ``rule`` and every job that (transitively) consumes one of them.
 
-    ``rule`` may name one job by a wildcard after the rule name: ``"track_drive name: heldout01"``.
+    ``rule`` may name one job by a wildcard after the rule name, ``"track_drive name: heldout01"``, or several
+    rules apart by commas, ``"meshik,meshik_corpus"``.
     """
     rules, consumers = job_graph
-    name, _, wildcard = rule.partition(" ")
-    reached = {node for node, label in rules.items() if label[0] == name and (not wildcard or wildcard in label[1:])}
+    names, _, wildcard = rule.partition(" ")
+    reached = {node for node, label in rules.items()
+               if label[0] in names.split(",") and (not wildcard or wildcard in label[1:])}
     assert reached, f"no job of rule {rule}"
     frontier = list(reached)
     while frontier:

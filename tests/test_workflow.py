@@ -169,6 +169,10 @@ def test_speech_path_gives_a_face_video_and_one_mesh_per_frame(tiny_run):
         frame_count = VideoReader(speech / "face.mp4").frame_count
         assert VideoReader(speech / "mouth.mkv").frame_count == frame_count
         assert len(list((speech / "meshes").glob("*.ply"))) == frame_count
+        with np.load(speech / "weights.npz") as weights:  # synthesized from the phones (speech_from: corpus_animation)
+            assert weights["weights"].shape[0] == frame_count
+    with np.load(tiny_run / "corpus/weights.npz") as corpus:  # the corpus video's own animation
+        assert len(corpus["weights"]) == VideoReader(tiny_run / "corpus/frames.mkv").frame_count
     speech = json.loads((tiny_run / "metrics/speech.json").read_text())
     assert speech["lip_vertex_error_percent"] < speech["neutral_baseline_lip_vertex_error_percent"]
 
@@ -198,9 +202,16 @@ def test_a_trajectory_edit_reruns_training_and_synthesis_not_the_corpus_analysis
     settings = tmp_path / "trajectory.yaml"
     settings.write_text("mmm:\n  trajectory:\n    order: 1\n    closure_weight: 1\n")
     planned = planned_rules(repo_root, tiny_run.parent, configfiles=[settings])
-    assert {"mmm_train", "synthesize_mouth", "synthesize_mouth_viseme_lookup", "metrics_speech_video"} <= planned
+    assert {"mmm_train", "synthesize_mouth", "synthesize_mouth_viseme_lookup", "metrics_speech_video",
+            "speech_train", "speech_meshes"} <= planned
     assert not planned & {"mmm_build", "mmm_analyze", "flow", "stabilize", "digitize", "align_corpus",
-                          "align_utterance"}
+                          "align_utterance", "track_corpus", "meshik_corpus"}
+
+
+def test_speech_from_the_face_video_solves_meshik_on_its_tracked_points(repo_root, tiny_run):
+    planned = planned_rules(repo_root, tiny_run.parent, "meshik={speech_from: face_video}")
+    assert {"meshik", "metrics_animation"} <= planned
+    assert not planned & {"speech_meshes", "speech_train", "track_speech", "track_drive", "synthesize_mouth"}
 
 
 def test_synthesized_mouths_are_measured_against_the_true_renders_beside_the_baseline(tiny_run):

@@ -73,16 +73,20 @@ rule track_speech:
 
 
 rule meshik:
-    """One mesh per frame of a drive video or a synthesized utterance, by MeshIK over the example meshes."""
+    """One mesh per frame of a drive video or (with meshik.speech_from: face_video) a synthesized utterance,
+    by MeshIK over the example meshes."""
     input:
         examples="results/meshik/examples.npz",
         track="results/{kind}/{name}/track.npz",
     output:
         meshes=directory("results/{kind}/{name}/meshes"),
         weights="results/{kind}/{name}/weights.npz",
+    wildcard_constraints:
+        kind="drive|speech" if SPEECH_FROM == "face_video" else "drive",
     params:
         settings=lambda wildcards: meshik_settings(config, wildcards.kind),
         field_of_view_deg=config["tracking"]["field_of_view_deg"],
+        moving_head=lambda wildcards: wildcards.kind == "drive",
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -94,3 +98,104 @@ rule meshik:
         mem_mb=2000,
     script:
         "../scripts/meshik.py"
+
+
+rule track_corpus:
+    """Track the 48 points through the corpus video from the user's clicks: the corpus's own animation, which
+    the speech meshes are learnt from (meshik.speech_from: corpus_animation)."""
+    input:
+        video=CORPUS_VIDEO,
+        points=CORPUS_POINTS,
+        head_motion="results/corpus/head_motion.npz",
+    output:
+        "results/corpus/track.npz",
+    params:
+        corrections=config["tracking"]["corrections"].get("corpus", {}),
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/track_corpus.log",
+    benchmark:
+        "results/benchmarks/track_corpus.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/track.py"
+
+
+rule meshik_corpus:
+    """The example weights of every corpus frame, by MeshIK on its tracked points, solved like a drive video's
+    (meshik.drive, then meshik.corpus settings)."""
+    input:
+        examples="results/meshik/examples.npz",
+        track="results/corpus/track.npz",
+    output:
+        weights="results/corpus/weights.npz",
+    params:
+        settings=meshik_settings(config, "corpus"),
+        field_of_view_deg=config["tracking"]["field_of_view_deg"],
+        moving_head=True,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/meshik_corpus.log",
+    benchmark:
+        "results/benchmarks/meshik_corpus.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/meshik.py"
+
+
+rule speech_train:
+    """Per-phoneme Gaussians over the example weights of the corpus animation, with the MMM trajectory
+    model's settings (mmm.trajectory) and training."""
+    input:
+        weights="results/corpus/weights.npz",
+        labels="results/corpus/frame_phones.tsv",
+    output:
+        model="results/meshik/speech_model.npz",
+        metrics="results/metrics/speech_trajectory.json",
+    params:
+        trajectory=config["mmm"]["trajectory"],
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/speech_train.log",
+    benchmark:
+        "results/benchmarks/speech_train.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/speech_train.py"
+
+
+if SPEECH_FROM == "corpus_animation":
+
+    rule speech_meshes:
+        """One mesh per frame of an utterance: its example weights synthesized from its phones by the trajectory
+        model of the corpus animation (the eyes and brows as the corpus frames behind its face video have them),
+        the examples blended by them."""
+        input:
+            examples="results/meshik/examples.npz",
+            model="results/meshik/speech_model.npz",
+            labels="results/speech/{name}/frame_phones.tsv",
+            corpus_weights="results/corpus/weights.npz",
+            corpus_labels="results/corpus/frame_phones.tsv",
+        output:
+            meshes=directory("results/speech/{name}/meshes"),
+            weights="results/speech/{name}/weights.npz",
+        conda:
+            "../envs/talkmesh.yaml"
+        log:
+            "results/logs/speech_meshes/{name}.log",
+        benchmark:
+            "results/benchmarks/speech_meshes/{name}.tsv"
+        threads: 1
+        resources:
+            mem_mb=1500,
+        script:
+            "../scripts/speech_meshes.py"

@@ -50,6 +50,7 @@ USING_DEMO = config["corpus"]["video"] is None
 CORPUS_VIDEO = f"{DEMO}/corpus.mp4" if USING_DEMO else config["corpus"]["video"]
 CORPUS_TRANSCRIPT = f"{DEMO}/corpus.txt" if USING_DEMO else config["corpus"]["transcript"]
 SPEECH_FPS = 30000 / 1001
+SPEECH_FROM = config["meshik"]["speech_from"]  # where speech meshes come from: corpus_animation or face_video
 
 
 def demo_utterances():
@@ -196,6 +197,8 @@ def metric_files(wildcards=None):
     if USING_DEMO:
         files += [f"results/metrics/{stage}.json" for stage in
                   ("align", "stabilize", "flow", "mmm", "track", "meshik", "speech", "speech_video")]
+        if SPEECH_FROM == "corpus_animation":
+            files += ["results/metrics/speech_trajectory.json"]
         files += [f"results/{kind}/{name}/metrics.json" for kind in ("speech", "drive") for name in HELD_OUT]
     if config["export"]["glb"]:
         files += [f"results/{kind}/{name}/blendshape_fit.json" for kind, names in (("speech", UTTERANCES),

@@ -41,6 +41,7 @@ properties:
     additionalProperties: false
     properties:
       space: {enum: [linear, nonlinear]}
+      speech_from: {enum: [corpus_animation, face_video]}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0}
       weight_bounds: &weight_bounds
         oneOf:
@@ -51,7 +52,7 @@ properties:
       point_weights: &point_weights
         type: ["object", "null"]
         additionalProperties: {type: number, minimum: 0}
-      drive:
+      drive: &overrides
         type: ["object", "null"]
         additionalProperties: false
         properties:
@@ -61,6 +62,7 @@ properties:
           depth: {enum: [blend, free]}
           smoothing: {type: number, minimum: 0, maximum: 1}
           point_weights: *point_weights
+      corpus: *overrides
   utterances:
     type: object
     propertyNames: {pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}

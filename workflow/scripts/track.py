@@ -1,4 +1,4 @@
-"""Snakemake adapter for the track_drive rule."""
+"""Snakemake adapter for the track_drive and track_corpus rules."""
 from talkmesh.animate import track_video
 from talkmesh.progress import to_log
 
@@ -6,4 +6,4 @@ with to_log(snakemake.log[0]):
     inputs = snakemake.input
     track_video(inputs.video, snakemake.output[0], points_path=inputs.get("points"),
                 reference_video=inputs.get("reference_video"), reference_points_path=inputs.get("reference_points"),
-                corrections=snakemake.params.corrections)
+                corrections=snakemake.params.corrections, head_motion_path=inputs.get("head_motion"))

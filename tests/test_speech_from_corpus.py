@@ -1,0 +1,113 @@
+"""Speech meshes learnt from the corpus's own animation: a phone trajectory model over MeshIK's example weights,
+trained on the corpus frames' weights, synthesized for new phones and blended into meshes."""
+import numpy as np
+import pytest
+
+from talkmesh import speech
+from talkmesh.animate import blend_examples, upper_face_examples, write_blended_meshes
+from talkmesh.errors import InputError
+from talkmesh.io.ply import read_ply
+
+# example weights of each phone's pose over four examples (0 is the neutral): what the corpus animation shows
+TARGETS = {"SIL": [1.0, 0.0, 0.0, 0.0], "M": [0.6, 0.4, 0.0, 0.0], "AA": [0.1, 0.0, 0.9, 0.0],
+           "IY": [0.5, 0.0, 0.2, 0.3], "UW": [0.3, 0.2, 0.0, 0.5]}
+
+
+def write_labels(path, labels):
+    rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / 29.97:.6f}\t{label}" for i, label in enumerate(labels)]
+    path.write_text("\n".join(rows) + "\n")
+
+
+def corpus(seed=0, sentences=15):
+    """Frame phones and example weights: targets blended by a 3-frame moving average (coarticulation) + noise,
+    sentences apart by 12 silent frames."""
+    rng = np.random.default_rng(seed)
+    phones = [phone for phone in TARGETS if phone != "SIL"]
+    labels = []
+    for _ in range(sentences):
+        labels += ["SIL"] * 12 + [phones[i] for i in rng.integers(0, len(phones), 8) for _ in range(rng.integers(3, 9))]
+    labels += ["SIL"] * 12
+    raw = np.array([TARGETS[label] for label in labels])
+    kernel = np.ones(3) / 3
+    weights = np.stack([np.convolve(np.pad(raw[:, k], 1, mode="edge"), kernel, "valid") for k in range(4)], 1)
+    return np.array(labels), weights + rng.normal(scale=0.01, size=weights.shape)
+
+
+@pytest.fixture()
+def trained(tmp_path):
+    labels, weights = corpus()
+    write_labels(tmp_path / "corpus_phones.tsv", labels)
+    np.savez(tmp_path / "weights.npz", weights=weights)
+    figures = speech.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
+    return tmp_path, figures
+
+
+def test_weights_synthesized_from_phones_reach_each_long_phone_s_pose(trained):
+    folder, figures = trained
+    assert figures["trajectory_test_nrmse_trained"] <= figures["trajectory_test_nrmse_untrained"]
+    phones = [("SIL", 6), ("AA", 12), ("M", 10), ("UW", 12), ("SIL", 6)]
+    write_labels(folder / "utterance.tsv", [phone for phone, frames in phones for _ in range(frames)])
+    weights = speech.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 4)
+    assert weights.shape == (46, 4)
+    start = 0
+    for phone, frames in phones:
+        middle = weights[start + frames // 2]
+        assert np.abs(middle - TARGETS[phone]).max() < 0.08, (phone, middle)  # measured at most 0.021
+        start += frames
+
+
+def test_blended_meshes_are_the_examples_weighted_one_file_per_frame(tmp_path):
+    rng = np.random.default_rng(1)
+    vertices = rng.normal(size=(4, 5, 3))
+    prepared = {"vertices": vertices, "faces": np.array([[0, 1, 2], [2, 3, 4]]), "reference": 0}
+    weights = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.4, 0.3, 0.2, 0.1]])
+    write_blended_meshes(prepared, weights, tmp_path / "meshes")
+    meshes = [read_ply(path)[0] for path in sorted((tmp_path / "meshes").glob("*.ply"))]
+    assert len(meshes) == 3
+    np.testing.assert_allclose(meshes[0], vertices[0], atol=1e-6)
+    np.testing.assert_allclose(meshes[1], vertices[2], atol=1e-6)
+    expected = vertices[0] + sum(w * (vertices[k] - vertices[0]) for k, w in enumerate(weights[2]) if k)
+    np.testing.assert_allclose(meshes[2], expected, atol=1e-6)
+    np.testing.assert_allclose(blend_examples(vertices, 0, weights[2]), expected)
+
+
+def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_model(tmp_path):
+    labels, weights = corpus()
+    write_labels(tmp_path / "corpus_phones.tsv", labels)
+    np.savez(tmp_path / "weights.npz", weights=weights[:-5])
+    with pytest.raises(InputError, match=r"weights\.npz.*frames.*track_corpus"):
+        speech.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
+    assert not (tmp_path / "model.npz").exists()
+
+
+def test_a_model_of_other_examples_or_an_empty_utterance_is_refused(trained):
+    folder, _ = trained
+    write_labels(folder / "utterance.tsv", ["SIL"] * 5)
+    with pytest.raises(InputError, match=r"model\.npz.*4 example weights.*5.*meshik_corpus"):
+        speech.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 5)
+    write_labels(folder / "empty.tsv", [])
+    with pytest.raises(InputError, match=r"empty\.tsv.*zero length"):
+        speech.synthesize_weights(folder / "model.npz", folder / "empty.tsv", 4)
+
+
+def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig):
+    from test_animate import prepared_rig
+
+    prepared = prepared_rig(rig)
+    names = ["neutral", *rig.shape_names]
+    upper = {name for name, flag in zip(names, upper_face_examples(prepared)) if flag}
+    assert {"eyeBlink_L", "eyeBlink_R", "browInnerUp", "eyeWide_L"} <= upper
+    assert not upper & {"neutral", "jawOpen", "mouthClose", "mouthPucker", "mouthSmile_L", "cheekPuff"}
+    # the corpus: speech, then a silent stretch with a blink in it (the background the face video uses)
+    corpus_labels = np.array(["AA"] * 20 + ["SIL"] * 30 + ["M"] * 10)
+    corpus_weights = np.zeros((60, len(names)))
+    blink = names.index("eyeBlink_L")
+    corpus_weights[22:25, blink] = 1.0
+    speech_weights = np.full((8, len(names)), 0.1)
+    mixed = speech.with_background_upper_face(speech_weights, upper_face_examples(prepared), corpus_weights,
+                                              corpus_labels)
+    picks = speech.background_frames(corpus_labels, 8)
+    np.testing.assert_array_equal(mixed[:, blink], corpus_weights[picks, blink])
+    assert mixed[:, blink].max() == 1.0  # the silence starts at frame 20: its blink at 22-24 is behind frames 2-4
+    lower = ~upper_face_examples(prepared)
+    np.testing.assert_array_equal(mixed[:, lower], speech_weights[:, lower])

@@ -1,0 +1,9 @@
+"""Snakemake adapter for the speech_train rule."""
+from talkmesh.io.records import write_json
+from talkmesh.progress import to_log
+from talkmesh.speech import train_weights
+
+with to_log(snakemake.log[0]):
+    figures = train_weights(snakemake.input.weights, snakemake.input.labels, snakemake.output.model,
+                            settings=snakemake.params.trajectory)
+    write_json(snakemake.output.metrics, figures)
