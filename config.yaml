@@ -18,7 +18,7 @@ tracking:
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
-  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a phone trajectory model trained on its example weights: demo held-out lip error 0.84 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
+  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a phone trajectory model trained on its example weights: demo held-out lip error 0.85 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
