@@ -130,6 +130,31 @@ def test_reads_a_video_file(tmp_path, sequence):
     assert errors(result, truth[:10]).mean() < 0.12
 
 
+def test_track_video_takes_a_known_head_motion_and_refuses_one_of_another_length(tmp_path, sequence):
+    from talkmesh.animate import track_video
+    from talkmesh.io.video import VideoWriter
+    frames, truth = sequence
+    video = tmp_path / "corpus.mkv"
+    with VideoWriter(video, fps=30, size=SIZE, lossless=True) as writer:
+        for frame in frames[:10]:
+            writer.write(frame)
+    (tmp_path / "points.json").write_text(json.dumps(truth[0].tolist()))
+    shift = np.repeat(np.eye(3)[None], 10, axis=0)
+    shift[:, 0, 2] = np.arange(10)  # the head moves one analysis pixel a frame, two at the video's size
+    np.savez(tmp_path / "head_motion.npz", homographies=shift, analysis_size=np.array(SIZE) // 2)
+    track_video(video, tmp_path / "track.npz", points_path=tmp_path / "points.json",
+                head_motion_path=tmp_path / "head_motion.npz")
+    with np.load(tmp_path / "track.npz") as result:
+        np.testing.assert_allclose(result["homographies"][:, 0, 2], 2.0 * np.arange(10))
+        np.testing.assert_allclose(result["stabilized_points"][..., 0], result["points"][..., 0]
+                                   - 2.0 * np.arange(10)[:, None])
+    np.savez(tmp_path / "short_motion.npz", homographies=shift[:9], analysis_size=np.array(SIZE) // 2)
+    with pytest.raises(InputError, match=r"short_motion\.npz.*9 frames.*forcerun stabilize"):
+        track_video(video, tmp_path / "again.npz", points_path=tmp_path / "points.json",
+                    head_motion_path=tmp_path / "short_motion.npz")
+    assert not (tmp_path / "again.npz").exists()
+
+
 def test_lost_tracks_name_the_video_and_frame_and_suggest_corrections(sequence):
     frames, truth = sequence
     rng = np.random.default_rng(0)
