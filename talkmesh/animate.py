@@ -120,6 +120,7 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     solver = MeshIK(list(vertices[:, solved]), solved_faces, solved_handles, reference=reference, space=space,
                     constraint_weight=constraint_weight, depth=depth, smoothing=smoothing,
                     weight_bounds=weight_bounds, handle_weights=point_factors(point_weights))
+    offsets = vertices - vertices[reference]
     name = Path(where).parent.name if out_folder is None else Path(out_folder).parent.name  # the clip's, for logs
     if neutral_frame is None:
         neutral_frame = choose_neutral_frame(points)
@@ -159,7 +160,7 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
         frame_weights = np.array(solver.weights, dtype=np.float64)
         if out_folder is not None:
             # parts no handle reaches (eyeballs, teeth, tongue) follow the example blend of the solved weights
-            mesh = blend_examples(vertices, reference, frame_weights)
+            mesh = blend_examples(vertices[reference], offsets, frame_weights)
             mesh[solved] = solution
             write_ply(Path(out_folder) / f"{frame:06d}.ply", mesh, faces)
         weights.append(frame_weights)
@@ -168,22 +169,23 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     return np.array(weights)
 
 
-def blend_examples(vertices, reference, weights):
-    """The example meshes blended by MeshIK's example weights, as offsets from the reference.
+def blend_examples(reference_mesh, offsets, weights):
+    """The example meshes blended by MeshIK's example weights.
 
     Parameters
     ----------
-    vertices : (k, n, 3) float64
-    reference : int
+    reference_mesh : (n, 3) float64
+        The reference example.
+    offsets : (k, n, 3) float64
+        Every example minus the reference (the reference's own row zero, so its weight adds nothing); computed
+        once by the caller, not per frame.
     weights : (k,) float64
 
     Returns
     -------
     (n, 3) float64
     """
-    blend = np.array(weights, dtype=np.float64)
-    blend[reference] = 0.0
-    return vertices[reference] + np.tensordot(blend, vertices - vertices[reference], axes=1)
+    return reference_mesh + np.tensordot(weights, offsets, axes=1)
 
 
 def upper_face_examples(prepared, ratio=0.25):
@@ -219,11 +221,12 @@ def write_blended_meshes(prepared, weights, out_folder):
     weights = np.asarray(weights, dtype=np.float64)
     if weights.ndim != 2 or weights.shape[1] != len(vertices):
         raise ValueError(f"write_blended_meshes: weights {weights.shape} do not fit {len(vertices)} examples")
+    offsets = vertices - vertices[reference]
     out_folder = Path(out_folder)
     out_folder.mkdir(parents=True, exist_ok=True)
     progress = Progress(f"meshes {out_folder.parent.name}", len(weights))
     for frame, frame_weights in enumerate(weights):
-        write_ply(out_folder / f"{frame:06d}.ply", blend_examples(vertices, reference, frame_weights), faces)
+        write_ply(out_folder / f"{frame:06d}.ply", blend_examples(vertices[reference], offsets, frame_weights), faces)
         progress.update()
     progress.close()
 
@@ -275,7 +278,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
         frames = (frame for _, _, frame in VideoReader(video_path))
         motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
                                       source=str(video_path))
-        homographies, analysis_size = motion.homographies, tuple(analysis_size)
+        homographies = motion.homographies
     else:
         motion = read_npz(head_motion_path, "rerun the stabilize rule: snakemake --forcerun stabilize",
                           keys=("homographies", "analysis_size"))

@@ -68,7 +68,7 @@ def test_blended_meshes_are_the_examples_weighted_one_file_per_frame(tmp_path):
     np.testing.assert_allclose(meshes[1], vertices[2], atol=1e-6)
     expected = vertices[0] + sum(w * (vertices[k] - vertices[0]) for k, w in enumerate(weights[2]) if k)
     np.testing.assert_allclose(meshes[2], expected, atol=1e-6)
-    np.testing.assert_allclose(blend_examples(vertices, 0, weights[2]), expected)
+    np.testing.assert_allclose(blend_examples(vertices[0], vertices - vertices[0], weights[2]), expected)
 
 
 def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_model(tmp_path):

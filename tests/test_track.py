@@ -119,25 +119,26 @@ def test_streams_a_one_pass_iterator_with_corrections(sequence):
     assert errors(tuples, truth).mean() < 0.12
 
 
-def test_reads_a_video_file(tmp_path, sequence):
+def write_clip(path, frames):
+    """``frames`` as a lossless video file at ``path``."""
     from talkmesh.io.video import VideoWriter
-    frames, truth = sequence
-    path = tmp_path / "clip.mkv"
     with VideoWriter(path, fps=30, size=SIZE, lossless=True) as writer:
-        for frame in frames[:10]:
+        for frame in frames:
             writer.write(frame)
+    return path
+
+
+def test_reads_a_video_file(tmp_path, sequence):
+    frames, truth = sequence
+    path = write_clip(tmp_path / "clip.mkv", frames[:10])
     result = track.track_points(path, truth[0])
     assert errors(result, truth[:10]).mean() < 0.12
 
 
 def test_track_video_takes_a_known_head_motion_and_refuses_one_of_another_length(tmp_path, sequence):
     from talkmesh.animate import track_video
-    from talkmesh.io.video import VideoWriter
     frames, truth = sequence
-    video = tmp_path / "corpus.mkv"
-    with VideoWriter(video, fps=30, size=SIZE, lossless=True) as writer:
-        for frame in frames[:10]:
-            writer.write(frame)
+    video = write_clip(tmp_path / "corpus.mkv", frames[:10])
     (tmp_path / "points.json").write_text(json.dumps(truth[0].tolist()))
     shift = np.repeat(np.eye(3)[None], 10, axis=0)
     shift[:, 0, 2] = np.arange(10)  # the head moves one analysis pixel a frame, two at the video's size
