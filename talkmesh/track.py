@@ -485,32 +485,46 @@ class _Template:
         for level in range(len(self.levels) - 1, -1, -1):
             scale = 2.0 ** level
             patches, weights, operator, textured = (array[rows] for array in self.levels[level])
-            image = frame.levels[level][0]
             active = np.flatnonzero(self.point_levels[rows] >= level)
             ok[active] &= textured[active]
             at_level = (centres + 0.5) / scale - 0.5
-            gain = np.zeros((len(centres), 1), np.float32)
-            bias = np.zeros((len(centres), 1), np.float32)
-            for _ in range(settings.iterations if len(active) else 0):
-                residual = (_sample_warped(image, at_level[active], affine[active], self.offsets)
-                            - (1 + gain[active]) * patches[active] - bias[active])
-                step = (operator[active] @ residual[..., None])[..., 0].astype(np.float64)
-                step[:, 4:6] = np.clip(step[:, 4:6], -1.0, 1.0)
-                # inverse composition: W <- W o dW^-1
-                increment = np.eye(2) + step[:, :4].reshape(-1, 2, 2)
-                affine[active] = affine[active] @ _invert_2x2(increment)
-                at_level[active] -= np.einsum("nij,nj->ni", affine[active], step[:, 4:6])
-                gain[active, 0] += step[:, 6]
-                bias[active, 0] += step[:, 7]
-                moving = (np.abs(step[:, 4:6]).max(axis=1) >= settings.epsilon_px / scale) | (
-                    np.abs(step[:, :4]).max(axis=1) >= 1e-3)
-                active = active[moving]
-                if not len(active):
-                    break
+            _align_windows(frame.levels[level][0], at_level, affine, active, patches, operator, self.offsets,
+                           settings.iterations, settings.epsilon_px / scale)
             centres = (at_level + 0.5) * scale - 0.5
         patches, weights = self.levels[0][0][rows], self.levels[0][1][rows]
         warped = _sample_warped(frame.levels[0][0], centres, affine, self.offsets)
         return centres, affine, _weighted_correlation(warped, patches, weights), ok & np.isfinite(centres).all(axis=1)
+
+
+def _align_windows(image, centres, affine, rows, patches, operator, offsets, iterations, epsilon_px):
+    """Inverse-compositional Gauss-Newton on one pyramid level, in place: windows ``rows`` of ``centres``
+    (n, 2) and ``affine`` (n, 2, 2) move until their shift is under ``epsilon_px`` and their affine step
+    under 1e-3, or for ``iterations`` steps.
+
+    ``patches`` (n, k) and ``operator`` (n, 8, k) are the template's; the windows still moving are kept in
+    compact arrays, written back only when some of them stop, so an iteration gathers nothing.
+    """
+    centre, warp = centres[rows], affine[rows]
+    patch, gauss_newton = patches[rows], operator[rows]
+    gain = np.zeros((len(rows), 1), np.float32)
+    bias = np.zeros((len(rows), 1), np.float32)
+    for _ in range(iterations if len(rows) else 0):
+        residual = _sample_warped(image, centre, warp, offsets) - (1 + gain) * patch - bias
+        step = (gauss_newton @ residual[..., None])[..., 0].astype(np.float64)
+        shift = np.clip(step[:, 4:6], -1.0, 1.0)
+        # inverse composition: W <- W o dW^-1
+        warp = warp @ _invert_2x2(np.eye(2) + step[:, :4].reshape(-1, 2, 2))
+        centre = centre - np.einsum("nij,nj->ni", warp, shift)
+        gain += step[:, 6:7]
+        bias += step[:, 7:8]
+        moving = (np.abs(shift).max(axis=1) >= epsilon_px) | (np.abs(step[:, :4]).max(axis=1) >= 1e-3)
+        if not moving.all():
+            centres[rows], affine[rows] = centre, warp
+            rows, centre, warp, gain, bias = rows[moving], centre[moving], warp[moving], gain[moving], bias[moving]
+            patch, gauss_newton = patch[moving], gauss_newton[moving]
+            if not len(rows):
+                return
+    centres[rows], affine[rows] = centre, warp
 
 
 def _sample_warped(image, centres, affine, offsets):
@@ -644,17 +658,23 @@ class _Stepper:
                 tangent = self.tangents[self.inner_lip]
                 estimate[self.inner_lip] += tangent * ((carried - estimate[self.inner_lip]) * tangent).sum(
                     axis=1, keepdims=True)
-            aligned, new_affine, score, ok = keyframe.track(current, estimate, affine, s)
+            # the windows from the prediction and, for the points with supports, from where their support
+            # carries them, in one alignment
+            count = len(estimate)
+            rows, starts = (_supported_starts(keyframe.points, estimate) if s.support_restarts and len(self.inner_lip)
+                            else (np.zeros(0, np.int64), np.zeros((0, 2))))
+            aligned, new_affine, score, ok = keyframe.track(
+                current, np.vstack([estimate, starts]), np.concatenate([affine, affine[rows]]), s,
+                rows=np.concatenate([np.arange(count), rows]))
+            (aligned, retried), (new_affine, retried_affine), (score, retried_score), (ok, retried_ok) = (
+                (array[:count], array[count:]) for array in (aligned, new_affine, score, ok))
             correction = aligned - estimate
             # a one-sided window sees an edge, so it can slide along it (the aperture problem): along the
             # edge it may correct the prediction only a little
             along = np.abs((correction * self.tangents).sum(axis=1))
             accepted = ok & (score >= s.min_template_correlation) & (
                 np.linalg.norm(correction, axis=1) <= s.template_radius_px) & (along <= s.along_edge_radius_px)
-            if self.s.support_restarts and len(self.inner_lip):
-                rows, starts = _supported_starts(keyframe.points, estimate)
-                retried, retried_affine, retried_score, retried_ok = keyframe.track(current, starts, affine[rows], s,
-                                                                                    rows=rows)
+            if len(rows):
                 retried_correction = retried - starts
                 retried_along = np.abs((retried_correction * self.tangents[rows]).sum(axis=1))
                 better = retried_ok & (retried_score >= s.min_template_correlation) & (
