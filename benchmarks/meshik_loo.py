@@ -5,6 +5,8 @@ examples; its feature vertices give the handle targets, in 3D or x,y only, and t
 the held-out one. Reported as % of the face width: the mean over all vertices and over the lip region, and the
 largest lip-vertex error, for the linear and the nonlinear space beside two baselines with the same handles, a
 harmonic (Laplacian) deformation of the neutral face and a linear blend of the examples fitted to the handles.
+The harmonic's lip error over each space's is given as the issue states it, a ratio of means, and per expression:
+the ratio of medians, the median of the ratios, and the share of expressions at 2x or more.
 
 Cases: the demo rig (``build_rig(0)``, restricted to the parts that hold a handle, as the workflow solves it) and,
 when the real data is present (TALKMESH_DATA, default ../shared/data), the ICT Face Model's face area with 20
@@ -258,6 +260,22 @@ def lip_ratios(summary):
             for space in SPACES for label in ("3d", "xy") if f"{space}_{label}" in summary}
 
 
+def per_expression_lip_ratios(rows):
+    """The harmonic-over-space lip comparison summarized per expression instead of as a ratio of means:
+    ``{"<space>_<3d|xy>": {"ratio_of_medians", "median_of_ratios", "share_at_least_2x"}}``."""
+    ratios = {}
+    for method in next(iter(rows.values())):
+        space, label = method.rsplit("_", 1)
+        if space not in SPACES:
+            continue
+        harmonic = np.array([row[f"harmonic_{label}"]["lip"] for row in rows.values()])
+        solved = np.array([row[method]["lip"] for row in rows.values()])
+        ratios[method] = {"ratio_of_medians": float(np.median(harmonic) / np.median(solved)),
+                          "median_of_ratios": float(np.median(harmonic / solved)),
+                          "share_at_least_2x": float(np.mean(harmonic >= 2 * solved))}
+    return ratios
+
+
 def main():
     from benchmarks.common import write_result
 
@@ -275,6 +293,7 @@ def main():
         figures[case.name] = {"vertices": int(case.examples.shape[1]), "examples": int(len(case.examples)),
                               "handles": int(len(case.handles)), "face_width": case.width,
                               "summary": summary, "harmonic_over_space_lip_ratio": lip_ratios(summary),
+                              "harmonic_over_space_lip_per_expression": per_expression_lip_ratios(rows),
                               "per_expression": rows, "seconds": time.perf_counter() - start}
         # the drive path's weight bounds: no expression may be subtracted, which leave-one-out of a blendshape
         # set needs (mouthLeft is about minus mouthRight), so this is the harder case for the bounded solve

@@ -7,7 +7,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.meshik_loo import Case, leave_one_out, lip_ratios, noise_study, summarize  # noqa: E402
+from benchmarks.meshik_loo import (Case, leave_one_out, lip_ratios, noise_study, per_expression_lip_ratios,  # noqa: E402
+                                   summarize)
 from test_meshik import EXAMPLES, FACES, HANDLES, VERTICES  # noqa: E402
 
 # Shape names the studio's speech model drives, so that noise_study's animation moves the sheet.
@@ -42,6 +43,14 @@ def test_summary_averages_over_held_out_expressions_and_ratios_compare_with_harm
     ratios = lip_ratios(summary)
     assert set(ratios) == {"linear_3d"}
     assert ratios["linear_3d"] == pytest.approx(summary["harmonic_3d"]["lip"] / summary["linear_3d"]["lip"])
+    per_expression = per_expression_lip_ratios(rows)
+    assert set(per_expression) == {"linear_3d"}
+    harmonic = np.array([rows[name]["harmonic_3d"]["lip"] for name in ("mouthSmile_L", "mouthStretch_L")])
+    solved = np.array([rows[name]["linear_3d"]["lip"] for name in ("mouthSmile_L", "mouthStretch_L")])
+    figures = per_expression["linear_3d"]
+    assert figures["ratio_of_medians"] == pytest.approx(np.median(harmonic) / np.median(solved))
+    assert figures["median_of_ratios"] == pytest.approx(np.median(harmonic / solved))
+    assert figures["share_at_least_2x"] == np.mean(harmonic >= 2 * solved)
 
 
 def test_noise_study_error_grows_with_the_noise_and_soft_handles_follow_it_less(case):
