@@ -484,12 +484,12 @@ class _Template:
         ok = np.ones(len(centres), bool)
         for level in range(len(self.levels) - 1, -1, -1):
             scale = 2.0 ** level
-            patches, weights, operator, textured = (array[rows] for array in self.levels[level])
+            patches, _, operator, textured = self.levels[level]
             active = np.flatnonzero(self.point_levels[rows] >= level)
-            ok[active] &= textured[active]
+            ok[active] &= textured[rows[active]]
             at_level = (centres + 0.5) / scale - 0.5
-            _align_windows(frame.levels[level][0], at_level, affine, active, patches, operator, self.offsets,
-                           settings.iterations, settings.epsilon_px / scale)
+            _align_windows(frame.levels[level][0], at_level, affine, active, patches[rows[active]],
+                           operator[rows[active]], self.offsets, settings.iterations, settings.epsilon_px / scale)
             centres = (at_level + 0.5) * scale - 0.5
         patches, weights = self.levels[0][0][rows], self.levels[0][1][rows]
         warped = _sample_warped(frame.levels[0][0], centres, affine, self.offsets)
@@ -497,20 +497,20 @@ class _Template:
 
 
 def _align_windows(image, centres, affine, rows, patches, operator, offsets, iterations, epsilon_px):
-    """Inverse-compositional Gauss-Newton on one pyramid level, in place: windows ``rows`` of ``centres``
+    """Inverse-compositional Gauss-Newton on one pyramid level, in place: windows ``rows`` (a,) of ``centres``
     (n, 2) and ``affine`` (n, 2, 2) move until their shift is under ``epsilon_px`` and their affine step
     under 1e-3, or for ``iterations`` steps.
 
-    ``patches`` (n, k) and ``operator`` (n, 8, k) are the template's; the windows still moving are kept in
-    compact arrays, written back only when some of them stop, so an iteration gathers nothing.
+    ``patches`` (a, k) and ``operator`` (a, 8, k) are the template's for those windows; the windows still
+    moving are kept in compact arrays, written back only when some of them stop, so an iteration gathers
+    nothing.
     """
     centre, warp = centres[rows], affine[rows]
-    patch, gauss_newton = patches[rows], operator[rows]
     gain = np.zeros((len(rows), 1), np.float32)
     bias = np.zeros((len(rows), 1), np.float32)
     for _ in range(iterations if len(rows) else 0):
-        residual = _sample_warped(image, centre, warp, offsets) - (1 + gain) * patch - bias
-        step = (gauss_newton @ residual[..., None])[..., 0].astype(np.float64)
+        residual = _sample_warped(image, centre, warp, offsets) - (1 + gain) * patches - bias
+        step = (operator @ residual[..., None])[..., 0].astype(np.float64)
         shift = np.clip(step[:, 4:6], -1.0, 1.0)
         # inverse composition: W <- W o dW^-1
         warp = warp @ _invert_2x2(np.eye(2) + step[:, :4].reshape(-1, 2, 2))
@@ -521,7 +521,7 @@ def _align_windows(image, centres, affine, rows, patches, operator, offsets, ite
         if not moving.all():
             centres[rows], affine[rows] = centre, warp
             rows, centre, warp, gain, bias = rows[moving], centre[moving], warp[moving], gain[moving], bias[moving]
-            patch, gauss_newton = patch[moving], gauss_newton[moving]
+            patches, operator = patches[moving], operator[moving]
             if not len(rows):
                 return
     centres[rows], affine[rows] = centre, warp
