@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from talkmesh.align import align, boundary_errors_ms, normalize_transcript  # noqa: E402
+from talkmesh.corpus.align import align, boundary_errors_ms, normalize_transcript  # noqa: E402
 from talkmesh.io.atomic import atomic_path  # noqa: E402
 from talkmesh.io.textgrid import Alignment, Segment  # noqa: E402
 from tests.test_align import SENTENCES, speak, write_audio  # noqa: E402

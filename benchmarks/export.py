@@ -52,8 +52,9 @@ def timed(function, *args, **kwargs):
 
 
 def main():
-    from talkmesh.blender import build_blend, find_blender_python
-    from talkmesh.export import fit_blend_weights, summarize_fit_error, write_arkit_csv
+    from talkmesh.export.arkit import write_arkit_csv
+    from talkmesh.export.blender import build_blend, find_blender_python
+    from talkmesh.export.blendshapes import fit_blend_weights, summarize_fit_error
     from talkmesh.io.audio import write_wav
     from talkmesh.io.gltf import find_validator, validate_glb, write_glb
     from talkmesh.io.usd import validate_usd, write_usd

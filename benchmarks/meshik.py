@@ -20,8 +20,8 @@ import numpy as np  # noqa: E402
 
 from talkmesh.io.atomic import atomic_path  # noqa: E402
 from talkmesh.io.obj import read_obj  # noqa: E402
-from talkmesh.meshes import ExampleSet, simplify_examples  # noqa: E402
-from talkmesh.meshik import MeshIK  # noqa: E402
+from talkmesh.meshik.examples import ExampleSet, simplify_examples  # noqa: E402
+from talkmesh.meshik.solver import MeshIK  # noqa: E402
 
 try:
     from threadpoolctl import threadpool_limits

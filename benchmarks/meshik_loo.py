@@ -30,7 +30,8 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from talkmesh.meshik import MeshIK, harmonic_deform, linear_blend  # noqa: E402
+from talkmesh.meshik.baselines import harmonic_deform, linear_blend  # noqa: E402
+from talkmesh.meshik.solver import MeshIK
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 ICT_FACE_VERTICES = 9409
@@ -74,8 +75,8 @@ class Case:
 
 def demo_rig_case(seed=0):
     """The demo rig restricted to the connected parts that hold a handle (eyeballs, teeth, tongue and the mouth
-    cavity are left out, as `talkmesh.animate` solves it)."""
-    from talkmesh.animate import _handle_components
+    cavity are left out, as `talkmesh.meshik.animate` solves it)."""
+    from talkmesh.meshik.animate import _handle_components
     from talkmesh.studio.rig import build_rig
 
     rig = build_rig(seed)
@@ -92,7 +93,7 @@ def demo_rig_case(seed=0):
 def ict_case(data, vertex_count=3200, expressions=ICT_EXPRESSIONS):
     """The ICT face area with ``expressions``, simplified to about ``vertex_count`` vertices (None: full)."""
     from talkmesh.io.obj import read_obj
-    from talkmesh.meshes import ExampleSet, simplify_examples
+    from talkmesh.meshik.examples import ExampleSet, simplify_examples
     from talkmesh.studio.real_rig import face_regions, features_from_ibug68
 
     folder = Path(data) / "meshes" / "ict-facekit"
@@ -214,7 +215,7 @@ def noise_study(case, sigmas_cm=(0.0, 0.05, 0.1, 0.2), constraint_weights=(None,
         ``{"<space>_<hard|soft_<weight>>": {"<sigma>": {"lip_vertex_error", "lip_mean", "mean"}}}``,
         errors in % of the face width; also ``"harmonic"`` and ``"neutral"`` baselines.
     """
-    from talkmesh.metrics import lip_vertex_error
+    from talkmesh.report.metrics import lip_vertex_error
 
     rest = case.examples[case.reference]
     offsets = case.examples - rest

@@ -13,12 +13,12 @@ machine). Writes ``results/benchmarks/mmm.json``. Stages:
 - ``evaluate``: synthesis frames per second (the mouth crop of the 320x240 analysis frame, 1 and 2 numba
   threads), analysis frames per second, analysis→synthesis PSNR on the corpus test sentences, trajectory error,
   and the demo's held-out sentences measured as the ``metrics_speech_video`` rule measures them
-  (`talkmesh.mouth_metrics`), for the trajectory model (the workflow's ``mmm.trajectory`` defaults) and the
+  (`talkmesh.report.mouth_metrics`), for the trajectory model (the workflow's ``mmm.trajectory`` defaults) and the
   viseme-lookup baseline;
 - ``workflow``: the whole model build as the workflow runs it on ``--cores 2`` (``mmm_build``, the chunked
   ``mmm_analyze``, ``mmm_train``), forced, in the run folder: ``workflow_model_build_s``.
 
-The corpus is split into sentences at long silences (`talkmesh.trajectory.corpus_split`): the **test** set is
+The corpus is split into sentences at long silences (`talkmesh.mmm.phones.corpus_split`): the **test** set is
 never seen by the model (no prototype, no path node, no phoneme statistics, no training), the **tune** set
 trains the smoothness and variances, the rest build the model and the phoneme means.
 """
@@ -37,10 +37,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_result  # noqa: E402
-from talkmesh import mmm, mouth_metrics, speech, trajectory  # noqa: E402
-from talkmesh.corpus import read_frame_labels  # noqa: E402
+from talkmesh.corpus.digitize import read_frame_labels  # noqa: E402
 from talkmesh.io.video import VideoReader, read_frames  # noqa: E402
-from talkmesh.track import load_points  # noqa: E402
+from talkmesh.mmm import analysis, morphable, phones, synthesis, trajectory, warp  # noqa: E402
+from talkmesh.report import mouth_metrics
+from talkmesh.tracking.point_sets import load_points  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results"
@@ -52,10 +53,10 @@ def flow_paths():
 
 def stage_build(work):
     labels = read_frame_labels(RESULTS / "corpus" / "frame_phones.tsv")
-    masks, _ = trajectory.corpus_split(labels)
+    masks, _ = phones.corpus_split(labels)
     box = np.load(RESULTS / "corpus" / "head_motion.npz")["mouth_box"]
     started = time.perf_counter()
-    model = mmm.build_model(RESULTS / "corpus" / "mouth.mkv", flow_paths(), train_frames=masks["train"],
+    model = morphable.build_model(RESULTS / "corpus" / "mouth.mkv", flow_paths(), train_frames=masks["train"],
                             mouth_box=box)
     build_s = time.perf_counter() - started
     model.save(work / "model.npz")
@@ -64,11 +65,11 @@ def stage_build(work):
 
 
 def stage_analyze(work, chunk=0, chunks=1, iterations=2, prior=1.0):
-    model = mmm.load_model(work / "model.npz")
+    model = morphable.load_model(work / "model.npz")
     count = VideoReader(RESULTS / "corpus" / "mouth.mkv").frame_count
     start, stop = count * chunk // chunks, count * (chunk + 1) // chunks
     started = time.perf_counter()
-    result = mmm.analyze_frames(model, RESULTS / "corpus" / "mouth.mkv", flow_paths(), start, stop,
+    result = analysis.analyze_frames(model, RESULTS / "corpus" / "mouth.mkv", flow_paths(), start, stop,
                                 iterations=iterations, prior=prior)
     seconds = time.perf_counter() - started
     np.savez(work / f"analysis_{chunk:03d}_of_{chunks:03d}.npz", frames=result.frames,
@@ -93,11 +94,11 @@ def synthesis_speed(model, parameters, threads):
     import numba
     numba.set_num_threads(threads)
     alpha, beta = model.split(parameters[0])
-    mmm.synthesize(model, alpha, beta)
+    warp.synthesize(model, alpha, beta)
     started = time.perf_counter()
     for row in parameters:
         alpha, beta = model.split(row)
-        mmm.synthesize(model, alpha, beta)
+        warp.synthesize(model, alpha, beta)
     fps = len(parameters) / (time.perf_counter() - started)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     return fps
@@ -105,7 +106,7 @@ def synthesis_speed(model, parameters, threads):
 
 def trained_models(parameters, labels, masks, sets):
     """Phoneme models as the mmm_train rule makes them, with the workflow's default trajectory settings."""
-    settings = speech.TRAJECTORY_DEFAULTS
+    settings = synthesis.TRAJECTORY_DEFAULTS
     models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
                                            order=settings["order"], core_fraction=settings["core_fraction"],
                                            prior_frames=settings["prior_frames"])
@@ -139,9 +140,9 @@ def held_out_sentences(model):
 
 def stage_evaluate(work):
     labels = read_frame_labels(RESULTS / "corpus" / "frame_phones.tsv")
-    masks, sets = trajectory.corpus_split(labels)
+    masks, sets = phones.corpus_split(labels)
     build = json.loads((work / "build.json").read_text())
-    model = mmm.load_model(work / "model.npz")
+    model = morphable.load_model(work / "model.npz")
     frames, parameters, psnr, analysis_seconds = load_analysis(work)
     if len(frames) != len(labels):
         raise SystemExit(f"analysis covers {len(frames)} of {len(labels)} frames; run every chunk first")
@@ -181,7 +182,7 @@ def stage_evaluate(work):
         for name, make in makers.items():
             trajectory_parameters = make(frame_phones)
             synthesized = np.stack([np.clip(image, 0, 1) for image in
-                                    mmm.synthesize_sequence(model, trajectory_parameters)])
+                                    warp.synthesize_sequence(model, trajectory_parameters)])
             measured = mouth_metrics.sequence_metrics(model, synthesized, model.split(trajectory_parameters)[0],
                                                       crops, points, reference, true_phones)
             row["frames"], row["closures"] = measured.pop("frames"), measured.pop("closures")

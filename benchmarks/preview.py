@@ -67,7 +67,7 @@ def other_stages():
 
 def main():
     from talkmesh.io.ply import read_ply
-    from talkmesh.preview import MeshViews, write_preview
+    from talkmesh.report.preview import MeshViews, write_preview
 
     with tempfile.TemporaryDirectory(prefix="talkmesh-preview-") as work:
         work = Path(work)

@@ -19,7 +19,8 @@ import numba
 import numpy as np
 
 from benchmarks.common import write_result
-from talkmesh.render import Camera, rasterize, shade, vertex_normals
+from talkmesh.core.geometry import vertex_normals
+from talkmesh.studio.render import Camera, rasterize, shade
 
 WIDTH, HEIGHT = 640, 480
 

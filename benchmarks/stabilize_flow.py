@@ -24,9 +24,9 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from talkmesh.studio.textures import noise_texture
-from talkmesh import flow, stabilize  # noqa: E402
+from talkmesh.corpus import face_regions, flow, stabilize  # noqa: E402
 from talkmesh.io.atomic import atomic_path  # noqa: E402
+from talkmesh.studio.textures import noise_texture
 
 SIZE = stabilize.ANALYSIS_SIZE
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,10 +65,10 @@ def load_videos():
 
 def head_region(frames):
     """Head mask, and the mouth box of the reference (Haar face when found, else the lower middle)."""
-    face = stabilize.detect_face(frames[0])
+    face = face_regions.detect_face(frames[0])
     if face is None:
         face = np.array([80, 40, 240, 200])
-    return stabilize.head_mask(frames[0], override=face.tolist()), stabilize.mouth_box(face, SIZE)
+    return face_regions.head_mask(frames[0], override=face.tolist()), face_regions.mouth_box(face, SIZE)
 
 
 def run_video(frames, mask, box):
@@ -77,9 +77,9 @@ def run_video(frames, mask, box):
     motion = stabilize.estimate_head_motion(iter(frames), mask)
     stills = [stabilize.stabilize_frame(frame, homography) for frame, homography in zip(frames, motion.homographies)]
     stabilized = time.perf_counter()
-    reference = stabilize.crop_box(flow.to_gray_u8(stills[0]), box)
+    reference = face_regions.crop_box(flow.to_gray_u8(stills[0]), box)
     for still in stills:
-        flow.flow_to_reference(reference, stabilize.crop_box(flow.to_gray_u8(still), box))
+        flow.flow_to_reference(reference, face_regions.crop_box(flow.to_gray_u8(still), box))
     return stabilized - start, time.perf_counter() - stabilized
 
 

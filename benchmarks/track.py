@@ -3,7 +3,7 @@
 Run from the repository root: ``python benchmarks/track.py``. Needs ``results/demo`` (``snakemake --cores 2
 demo``). Prints the figures and writes ``results/benchmarks/track.json``:
 
-- ``frames_per_s``: :func:`talkmesh.track.track_points` including decoding, one stream;
+- ``frames_per_s``: :func:`talkmesh.tracking.tracker.track_points` including decoding, one stream;
 - ``error_mean_px``, ``error_p95_px``, and the same in % of the inter-ocular distance (outer eye corners, frame 0);
 - ``drift_px_per_100_frames``: slope of the per-frame mean error over time;
 - per region (inner lips and the rest), the eye tops in blinks (frames where an eye's true opening is under
@@ -19,8 +19,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_result  # noqa: E402
-from talkmesh import track  # noqa: E402
-from talkmesh.features import EYE_OUTER_CORNERS, FEATURE_INDEX, INNER_LIP  # noqa: E402
+from talkmesh.core.features import EYE_OUTER_CORNERS, FEATURE_INDEX, INNER_LIP  # noqa: E402
+from talkmesh.tracking import tracker  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "results" / "demo"
@@ -32,7 +32,7 @@ def measure(videos, **settings):
         with np.load(truth_path) as truth:
             points = truth["points"]
         start = time.perf_counter()
-        result = track.track_points(video, points[0], **settings)
+        result = tracker.track_points(video, points[0], **settings)
         seconds += time.perf_counter() - start
         error = np.linalg.norm(result.points - points, axis=2)
         frames += len(error)

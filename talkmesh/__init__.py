@@ -1,20 +1,25 @@
 """talkmesh: speech-driven 3D facial animation.
 
-Modules, in data-flow order (a module imports only from those before it):
+Packages, lowest first; a module imports only from its own package and those above it in this list (nearer the
+data), never from one below (nearer the workflow). ``tests/test_layout.py`` checks it.
 
-- ``talkmesh.errors``, ``talkmesh.progress``, ``talkmesh.config``, ``talkmesh.features``: the one user-error
-  type, the progress logger, configuration checking, the 48 feature points.
-- ``talkmesh.io``: one module per file format (ply, obj, exr, textgrid, video, audio, usd, gltf, records).
-- ``talkmesh.render``, ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, film, truth).
-- ``talkmesh.espeak``, ``talkmesh.align``, ``talkmesh.stabilize``, ``talkmesh.flow``, ``talkmesh.corpus``:
-  speech synthesis and alignment, head-motion removal, dense flow, and the corpus stages built on them.
-- ``talkmesh.mmm``, ``talkmesh.trajectory``, ``talkmesh.speech``: the Multidimensional Morphable Model, phoneme
-  trajectories, and the speech path from an utterance to its synthesized face video.
-- ``talkmesh.track``, ``talkmesh.constraints``, ``talkmesh.meshes``, ``talkmesh.meshik``, ``talkmesh.animate``:
-  48-point tracking, the 2D-to-mesh mapping, example meshes, MeshIK, and a clip's meshes frame by frame.
-- ``talkmesh.export``, ``talkmesh.metrics``: exports for animation tools, and measures against the demo truth.
+- ``talkmesh.core``: the one user-error type, progress logging, the workflow settings, the 48 feature points,
+  shared geometry.
+- ``talkmesh.io``: one module per file format (ply, obj, exr, textgrid, video, audio, usd, gltf, records), and the
+  streamed frame and flow sources the stages read.
+- ``talkmesh.corpus``: the corpus stages: digitize, speech synthesis (espeak) and forced alignment, head motion
+  (face regions, homographies, stabilization), dense flow.
+- ``talkmesh.mmm``: Ezzat's Multidimensional Morphable Model (morphable model, warp kernels, analysis), phone
+  labels and trajectories, synthesis of new speech and pasting onto the head video.
+- ``talkmesh.tracking``: the 48 points as data and their checks, landmark detection, template windows, the
+  tracker, and whole clips.
+- ``talkmesh.meshik``: example meshes, MeshIK (deformation gradients, the solver, its baselines), the 2D-to-mesh
+  constraints, and a clip's meshes frame by frame. ``talkmesh.meshik.MeshIK`` is the public solver.
+- ``talkmesh.export``: blendshape fits and glTF, ARKit and Live Link curves, the timeline, Blender.
+- ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, renderer, film, truth).
+- ``talkmesh.report``: measures against the demo truth, figures and the preview video.
 """
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 
 __all__ = ["InputError"]
 __version__ = "0.1.0"

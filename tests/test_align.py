@@ -10,8 +10,8 @@ import pytest
 import scipy.signal
 import soundfile
 
-from talkmesh.align import PHONES, align, boundary_errors_ms, normalize_transcript
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
+from talkmesh.corpus.align import PHONES, align, boundary_errors_ms, normalize_transcript
 from talkmesh.io.textgrid import Alignment, Segment, write_textgrid
 
 # Harvard sentences (IEEE 1969), public domain: a phonetically balanced test corpus.
@@ -40,10 +40,10 @@ def speak(sentences, pause_s=0.4):
     -------
     audio : (n,) float32 at 22050 Hz
     truth : Alignment
-        espeak's word and ARPAbet phone timing (stops start at their closure, see talkmesh.espeak). Words
+        espeak's word and ARPAbet phone timing (stops start at their closure, see talkmesh.corpus.espeak). Words
         espeak speaks as one (``"of a"``) stay one segment, which no aligned word matches.
     """
-    from talkmesh import espeak
+    from talkmesh.corpus import espeak
 
     pieces, words, phones, offset_s = [], [], [], 0.0
     for sentence in sentences:

@@ -2,10 +2,10 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from talkmesh import animate as animation
-from talkmesh.constraints import camera_matrix
-from talkmesh.features import FEATURE_INDEX
-from talkmesh.metrics import face_width, lip_vertex_error
+from talkmesh.core.features import FEATURE_INDEX
+from talkmesh.meshik import animate as animation
+from talkmesh.meshik.constraints import camera_matrix
+from talkmesh.report.metrics import face_width, lip_vertex_error
 
 
 def prepared_rig(rig):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import soundfile
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io import audio, video
 
 DATA = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))

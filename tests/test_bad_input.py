@@ -14,7 +14,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.video import run_ffmpeg
 
 FUZZ = settings(max_examples=100, deadline=1000, suppress_health_check=[HealthCheck.function_scoped_fixture],
@@ -94,7 +94,7 @@ ESCAPING_NAMES = ["../x", "../../etc/x", "/tmp/x", "a/b", "..", ".hidden", "take
 
 @pytest.mark.parametrize("override, key", BAD_CONFIGS, ids=[key for _, key in BAD_CONFIGS])
 def test_a_wrong_config_value_names_its_key(repo_root, override, key):
-    from talkmesh.config import validate_config
+    from talkmesh.core.settings import validate_config
 
     with pytest.raises(InputError) as error:
         validate_config(merged_config(repo_root, **override), repo_root / "workflow/schemas/config.schema.yaml")
@@ -104,7 +104,7 @@ def test_a_wrong_config_value_names_its_key(repo_root, override, key):
 @pytest.mark.parametrize("section, entry", [("utterances", {"audio": "speech.wav"}), ("drive", {"video": "a.mp4"})])
 @pytest.mark.parametrize("name", ESCAPING_NAMES)
 def test_a_name_that_would_write_outside_results_is_refused(repo_root, section, entry, name):
-    from talkmesh.config import validate_config
+    from talkmesh.core.settings import validate_config
 
     with pytest.raises(InputError) as error:
         validate_config(merged_config(repo_root, **{section: {name: entry}}),
@@ -162,7 +162,7 @@ def bad_audio(kind, folder, good):
 
 @pytest.mark.parametrize("kind", ["missing", "not audio", "zero length", "silent", "truncated", "video only"])
 def test_bad_audio_is_refused_with_its_name(speech, tmp_path, kind):
-    from talkmesh.align import align
+    from talkmesh.corpus import align
 
     path = bad_audio(kind, tmp_path, speech[0])
     with pytest.raises(InputError) as error:
@@ -172,7 +172,7 @@ def test_bad_audio_is_refused_with_its_name(speech, tmp_path, kind):
 
 @pytest.mark.parametrize("kind", ["not UTF-8", "empty", "only punctuation", "binary TextGrid", "TextGrid of text"])
 def test_a_bad_transcript_is_refused_with_its_name(speech, tmp_path, kind):
-    from talkmesh.align import align
+    from talkmesh.corpus import align
 
     suffix = ".TextGrid" if "TextGrid" in kind else ".txt"
     path = tmp_path / f"transcript{suffix}"
@@ -258,7 +258,7 @@ def test_a_bad_corpus_video_is_refused_with_its_name_and_nothing_is_written(tiny
 
 @pytest.mark.parametrize("kind", ["not video", "zero length", "huge frames"])
 def test_a_bad_drive_video_is_refused_with_its_name_and_nothing_is_written(tiny_run, tmp_path, kind):
-    from talkmesh.animate import track_video
+    from talkmesh.tracking.clips import track_video
 
     path = bad_video(kind, tmp_path, tiny_run / "demo/heldout/heldout01/video.mp4")
     out = tmp_path / "out"
@@ -272,7 +272,7 @@ def test_a_bad_drive_video_is_refused_with_its_name_and_nothing_is_written(tiny_
 
 @pytest.mark.parametrize("kind", ["NaN", "47 points", "not JSON", "not UTF-8", "wrong shape"])
 def test_bad_points_are_refused_with_their_name_and_nothing_is_written(tiny_run, tmp_path, kind):
-    from talkmesh.animate import track_video
+    from talkmesh.tracking.clips import track_video
 
     points = json.loads((tiny_run / "demo/points.json").read_text())["points"]
     path = tmp_path / "points.json"
@@ -322,8 +322,8 @@ MESH_FAULTS = ["NaN vertex", "infinite vertex in OBJ", "other connectivity", "fe
 
 @pytest.mark.parametrize("kind", MESH_FAULTS)
 def test_bad_example_meshes_are_refused_with_the_file_and_nothing_is_written(example_folder, tmp_path, kind):
-    from talkmesh.animate import prepare_examples
     from talkmesh.io.ply import read_ply
+    from talkmesh.meshik.animate import prepare_examples
 
     vertices, faces = read_ply(example_folder / "jawOpen.ply")
     features = example_folder / "feature_vertices.json"

@@ -5,8 +5,8 @@ import subprocess
 import pytest
 import yaml
 
-from talkmesh import InputError
-from talkmesh.config import validate_config
+from talkmesh.core.errors import InputError
+from talkmesh.core.settings import validate_config
 
 
 @pytest.fixture

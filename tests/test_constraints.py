@@ -3,9 +3,9 @@ orthographic projection."""
 import numpy as np
 import pytest
 
-from talkmesh.constraints import FeatureMapping, stabilize_points
-from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, LEFT_EYE, MOUTH, RIGHT_EYE
+from talkmesh.core.errors import InputError
+from talkmesh.core.features import FEATURE_INDEX, LEFT_EYE, MOUTH, RIGHT_EYE
+from talkmesh.meshik.constraints import FeatureMapping, stabilize_points
 
 
 def project(vertices, scale=(40.0, 36.0), centre=(320.0, 260.0)):
@@ -91,7 +91,7 @@ def test_flat_region_or_wrong_shapes_are_input_errors(neutral):
 def test_head_pose_is_removed_with_the_face_shape_where_a_face_plane_homography_leaves_parallax(rig, neutral):
     from scipy.spatial.transform import Rotation
 
-    from talkmesh.constraints import remove_head_pose
+    from talkmesh.meshik.constraints import remove_head_pose
 
     def camera(yaw_deg, pitch_deg, roll_deg, shift):
         rotation = Rotation.from_euler("yxz", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
@@ -113,15 +113,15 @@ def test_head_pose_is_removed_with_the_face_shape_where_a_face_plane_homography_
     # a homography fitted to the rigid points cannot do this: the lips stand in front of their plane
     import cv2
 
-    from talkmesh.constraints import RIGID_POINTS
+    from talkmesh.meshik.constraints import RIGID_POINTS
     homography, _ = cv2.findHomography(points[0, list(RIGID_POINTS)], points[1, list(RIGID_POINTS)], 0)
     planar = stabilize_points(points[1], homography)
     assert np.abs(planar[list(MOUTH)] - image(reference, moved)[list(MOUTH)]).max() > 0.5
 
 
 def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart():
-    from talkmesh.animate import choose_neutral_frame
-    from talkmesh.features import INNER_LIP_LOWER_MIDDLE, MOUTH_CORNERS
+    from talkmesh.core.features import INNER_LIP_LOWER_MIDDLE, MOUTH_CORNERS
+    from talkmesh.meshik.animate import choose_neutral_frame
 
     points = np.zeros((6, 48, 2))
     points[:, MOUTH_CORNERS[1], 0] = 50.0  # a mouth 50 px wide
@@ -135,7 +135,7 @@ def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart():
 def test_perspective_head_finds_the_pose_and_takes_points_back_to_their_head_frame_depth(rig, neutral):
     from scipy.spatial.transform import Rotation
 
-    from talkmesh.constraints import PerspectiveHead, camera_matrix
+    from talkmesh.meshik.constraints import PerspectiveHead, camera_matrix
 
     camera = camera_matrix(30, (640, 480))
     flip = np.diag([1.0, -1.0, -1.0])  # the camera looks down the mesh's -z, image y down
@@ -167,14 +167,14 @@ def test_perspective_head_finds_the_pose_and_takes_points_back_to_their_head_fra
 
 @pytest.mark.parametrize("fov", [0, 180, -5])
 def test_a_field_of_view_outside_0_to_180_degrees_is_refused(fov):
-    from talkmesh.constraints import camera_matrix
+    from talkmesh.meshik.constraints import camera_matrix
 
     with pytest.raises(InputError, match="field_of_view_deg"):
         camera_matrix(fov, (640, 480))
 
 
 def test_points_no_head_pose_fits_are_refused_with_the_file_named(neutral):
-    from talkmesh.constraints import PerspectiveHead, camera_matrix
+    from talkmesh.meshik.constraints import PerspectiveHead, camera_matrix
 
     # the rigid points all on one spot: no pose in front of the camera makes the face that small
     points = np.full((2, 48, 2), 100.0)
@@ -185,7 +185,7 @@ def test_points_no_head_pose_fits_are_refused_with_the_file_named(neutral):
 def test_the_field_of_view_is_estimated_when_the_mesh_is_the_filmed_face(rig, neutral):
     from scipy.spatial.transform import Rotation
 
-    from talkmesh.constraints import camera_matrix, estimate_field_of_view
+    from talkmesh.meshik.constraints import camera_matrix, estimate_field_of_view
 
     camera = camera_matrix(40, (640, 480))
     rng = np.random.default_rng(2)

@@ -8,8 +8,8 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from conftest import HELD_OUT
+
 from talkmesh.io.ply import read_ply
 from talkmesh.io.video import VideoReader, probe, run_ffmpeg
 
@@ -33,7 +33,7 @@ def test_preview_shows_video_and_two_mesh_views_as_h264_with_the_audio(tiny_run)
 
 def test_preview_panels_hold_the_tracked_points_and_a_lit_mesh(tiny_run):
     from talkmesh.io.video import read_frames
-    from talkmesh.preview import BACKGROUND_BGR
+    from talkmesh.report.preview import BACKGROUND_BGR
 
     frame = read_frames(tiny_run / "drive/heldout01/preview.mp4", [10])[0].astype(int)
     height = frame.shape[0]
@@ -107,7 +107,7 @@ def test_report_opens_in_chromium_without_missing_images(repo_root, tiny_run, tm
 
 @pytest.fixture(scope="module")
 def blender_python():
-    from talkmesh.blender import INSTALL_HINT, find_blender_python
+    from talkmesh.export.blender import INSTALL_HINT, find_blender_python
 
     python = find_blender_python()
     if python is None:
@@ -121,7 +121,7 @@ PICKS = [0, 41, -1]  # three frames: first, one inside, last
 
 
 def test_blender_imports_the_usd_with_its_frames_and_exact_points(tiny_run, blender_python):
-    from talkmesh.blender import blender_to_rig, inspect_in_blender
+    from talkmesh.export.blender import blender_to_rig, inspect_in_blender
 
     folder = tiny_run / "speech/heldout01"
     plys = sorted((folder / "meshes").glob("*.ply"))
@@ -141,7 +141,7 @@ def test_blender_imports_the_usd_with_its_frames_and_exact_points(tiny_run, blen
 
 
 def test_blender_imports_the_glb_within_its_fit_error(tiny_run, blender_python):
-    from talkmesh.blender import blender_to_rig, inspect_in_blender
+    from talkmesh.export.blender import blender_to_rig, inspect_in_blender
 
     folder = tiny_run / "speech/heldout01"
     plys = sorted((folder / "meshes").glob("*.ply"))
@@ -164,7 +164,7 @@ def test_blender_imports_the_glb_within_its_fit_error(tiny_run, blender_python):
 
 
 def test_blend_and_fbx_rules_make_files_blender_opens(repo_root, tiny_run, blender_python, tmp_path):
-    from talkmesh.blender import blender_to_rig, inspect_in_blender
+    from talkmesh.export.blender import blender_to_rig, inspect_in_blender
 
     run = tmp_path / "run"
     shutil.copytree(tiny_run.parent, run, symlinks=True)  # the shared run stays as it is; times are kept
@@ -201,8 +201,9 @@ def test_blend_and_fbx_rules_make_files_blender_opens(repo_root, tiny_run, blend
 def test_speech_to_glb_with_the_ict_face_model_as_example_meshes(repo_root, tiny_run, tmp_path):
     """The tiny run's speech path re-targeted: meshes.examples is the ICT neutral and its 57 expressions."""
     from conftest import data_root
+
     from talkmesh.io.gltf import find_validator, validate_glb
-    from talkmesh.meshes import load_mesh
+    from talkmesh.meshik.examples import load_mesh
     from talkmesh.studio.real_rig import ICT_FACE_AREA, read_feature_vertices
 
     if data_root() is None:

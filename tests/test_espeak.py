@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from talkmesh import espeak
+from talkmesh.corpus import espeak
 
 ARPABET = set("AA AE AH AO AW AY B CH D DH EH ER EY F G HH IH IY JH K L M N NG OW OY P R S SH T TH UH UW V W Y "
               "Z ZH".split())

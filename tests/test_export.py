@@ -7,11 +7,18 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from talkmesh.errors import InputError
-from talkmesh.export import (ARKIT_NAMES, ARPABET_TO_VISEME, LIVE_LINK_COLUMNS, VISEMES, arkit_columns,
-                             blendshape_basis, build_timeline, fit_blend_weights, live_link_timecode,
-                             match_arkit_names, summarize_fit_error, write_arkit_csv, write_live_link_csv,
-                             write_timeline)
+from talkmesh.core.errors import InputError
+from talkmesh.export.arkit import (
+    ARKIT_NAMES,
+    LIVE_LINK_COLUMNS,
+    arkit_columns,
+    live_link_timecode,
+    match_arkit_names,
+    write_arkit_csv,
+    write_live_link_csv,
+)
+from talkmesh.export.blendshapes import blendshape_basis, fit_blend_weights, summarize_fit_error
+from talkmesh.export.timeline import ARPABET_TO_VISEME, VISEMES, build_timeline, write_timeline
 from talkmesh.io.ply import write_ply
 from talkmesh.io.textgrid import Alignment, Segment, read_textgrid
 
@@ -160,10 +167,10 @@ def test_live_link_timecode_counts_frames_at_the_nominal_rate():
 
 @pytest.mark.parametrize("writer", ["write_arkit_csv", "write_live_link_csv"])
 def test_arkit_csv_refuses_rigs_without_arkit_names(tmp_path, writer):
-    import talkmesh.export
+    import talkmesh.export.arkit
 
     with pytest.raises(InputError, match="meshes.examples: no example is named as an ARKit"):
-        getattr(talkmesh.export, writer)(tmp_path / "take.csv", np.zeros((2, 2)), ["smile", "frown"], fps=30)
+        getattr(talkmesh.export.arkit, writer)(tmp_path / "take.csv", np.zeros((2, 2)), ["smile", "frown"], fps=30)
     assert not (tmp_path / "take.csv").exists()
 
 
@@ -222,12 +229,12 @@ def test_worked_example_timeline_and_csv(tmp_path):
 
 
 def test_fit_falls_back_to_scipy_bvls_with_the_same_answer(monkeypatch):
-    import talkmesh.export
+    import talkmesh.export.arkit
 
     rng, neutral, offsets = random_basis(seed=2)
     meshes = neutral + np.einsum("tk,knd->tnd", rng.uniform(-0.5, 1.5, (6, len(offsets))), offsets)
     meshes += rng.normal(scale=0.05, size=meshes.shape)
     fast, _ = fit_blend_weights(meshes, neutral, offsets)
-    monkeypatch.setattr(talkmesh.export, "_solve_bounded", lambda *args: None)
+    monkeypatch.setattr(talkmesh.export.blendshapes, "_solve_bounded", lambda *args: None)
     slow, _ = fit_blend_weights(meshes, neutral, offsets)
     np.testing.assert_allclose(fast, slow, atol=1e-7)

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io import exr
 
 RERUN = "rerun the flow rule: snakemake --forcerun flow"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 
 TARGET_MESHES = "results/drive/heldout01/meshes"
 
@@ -150,10 +150,10 @@ def test_an_unwritable_results_folder_stops_the_run_before_any_job(repo_root, tm
 
 
 def test_a_write_to_a_full_disk_raises_input_error_and_leaves_no_temporary_file(tmp_path, monkeypatch):
+    import numpy as np
+
     from talkmesh.io import atomic
     from talkmesh.io.records import write_npz
-
-    import numpy as np
 
     real_replace = os.replace
 
@@ -187,13 +187,15 @@ def truncate(path):
 ])
 def test_a_corrupt_cache_file_is_detected_on_read_and_names_the_rule_to_rerun(tiny_run, tmp_path, damage, cached,
                                                                                reader, rule):
-    from talkmesh import animate, corpus, mmm, speech
+    from talkmesh.corpus import digitize
+    from talkmesh.meshik import animate
+    from talkmesh.mmm import morphable, synthesis
 
     path = tmp_path / Path(cached).name
     shutil.copy(tiny_run / cached, path)
     damage(path)
-    readers = {"flows": lambda: corpus.read_flows([path]), "mmm_model": lambda: mmm.load_model(path),
-               "analysis": lambda: speech.read_analysis([path]), "examples": lambda: animate.load_prepared(path)}
+    readers = {"flows": lambda: digitize.read_flows([path]), "mmm_model": lambda: morphable.load_model(path),
+               "analysis": lambda: synthesis.read_analysis([path]), "examples": lambda: animate.load_prepared(path)}
     with pytest.raises(InputError) as error:
         readers[reader]()
     message = str(error.value)

@@ -3,8 +3,8 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.corpus import flow
 from talkmesh.studio.textures import noise_texture
-from talkmesh import flow
 
 
 def textured_image(seed, size=(160, 120)):

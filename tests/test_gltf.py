@@ -8,8 +8,8 @@ pytest.importorskip("pygltflib", reason="pygltflib is not installed (pip install
 
 import pygltflib  # noqa: E402
 
-from talkmesh.errors import InputError  # noqa: E402
-from talkmesh.export import export_glb, load_blendshape_basis  # noqa: E402
+from talkmesh.core.errors import InputError  # noqa: E402
+from talkmesh.export.blendshapes import export_glb, load_blendshape_basis  # noqa: E402
 from talkmesh.io.gltf import find_validator, read_glb, validate_glb, vertex_normals, write_glb  # noqa: E402
 
 TINY = Path("/tmp/tiny2/results")

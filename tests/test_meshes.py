@@ -6,11 +6,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.obj import read_obj, write_obj
 from talkmesh.io.ply import write_ply
-from talkmesh.meshes import (ExampleSet, check_triangles, check_vertex_ids, load_examples, load_mesh,
-                             read_vertex_ids, simplify_examples)
+from talkmesh.meshik.examples import (
+    ExampleSet,
+    check_triangles,
+    check_vertex_ids,
+    load_examples,
+    load_mesh,
+    read_vertex_ids,
+    simplify_examples,
+)
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 ICT_FACE_VERTICES = 9409  # the ICT Face Model's face area is vertices 0..9408

@@ -2,11 +2,11 @@
 and the errors users meet."""
 import numpy as np
 import pytest
-
-from talkmesh.errors import InputError
-from talkmesh.meshik import MeshIK, harmonic_deform, linear_blend
-
 from test_meshes import wavy_grid
+
+from talkmesh.core.errors import InputError
+from talkmesh.meshik.baselines import harmonic_deform, linear_blend
+from talkmesh.meshik.solver import MeshIK
 
 VERTICES, FACES = wavy_grid()
 SIZE = np.linalg.norm(np.ptp(VERTICES, axis=0))
@@ -185,7 +185,7 @@ def test_weights_the_handles_cannot_tell_stay_bounded(space, columns):
 def test_box_minimum_matches_a_general_bounded_optimizer():
     from scipy.optimize import minimize
 
-    from talkmesh.meshik import _box_minimum
+    from talkmesh.meshik.solver import _box_minimum
 
     rng = np.random.default_rng(4)
     for _ in range(30):

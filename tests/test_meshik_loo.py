@@ -7,9 +7,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.meshik_loo import (Case, leave_one_out, lip_ratios, noise_study, per_expression_lip_ratios,  # noqa: E402
-                                   summarize)
 from test_meshik import EXAMPLES, FACES, HANDLES, VERTICES  # noqa: E402
+
+from benchmarks.meshik_loo import Case, leave_one_out, lip_ratios, noise_study, per_expression_lip_ratios, summarize  # noqa: E402
 
 # Shape names the studio's speech model drives, so that noise_study's animation moves the sheet.
 NAMES = ("neutral", "jawOpen", "mouthFunnel", "mouthStretch_L", "mouthSmile_L")

@@ -1,7 +1,7 @@
 """Stage measures: the mean-viseme baseline of the end-to-end lip vertex error."""
 import numpy as np
 
-from talkmesh import metrics
+from talkmesh.report import metrics
 
 
 def test_mean_viseme_baseline_averages_the_corpus_frames_of_each_viseme():

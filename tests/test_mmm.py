@@ -3,9 +3,9 @@ import cv2
 import numpy as np
 import pytest
 
-from talkmesh import flow as flowlib
-from talkmesh import mmm
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
+from talkmesh.corpus import flow
+from talkmesh.mmm import analysis, morphable, paste, warp
 
 WIDTH, HEIGHT = 64, 40
 
@@ -43,7 +43,7 @@ def synthetic_corpus(frames=160, seed=0):
     knots[0] = 0
     controls = np.stack([np.interp(np.arange(frames) / 8, np.arange(len(knots)), knots[:, k]) for k in range(2)], 1)
     images = np.stack([reference] + [deform(reference, o, s) for o, s in controls[1:]])
-    flows = np.stack([flowlib.flow_to_reference(images[0], image, "dis_medium") for image in images])
+    flows = np.stack([flow.flow_to_reference(images[0], image, "dis_medium") for image in images])
     return images, flows, controls
 
 
@@ -57,7 +57,7 @@ def model(corpus):
     images, flows, _ = corpus
     train = np.ones(len(images), bool)
     train[120:] = False  # held out for the round trip
-    return mmm.build_model(images, flows, n_prototypes=10, train_frames=train, neighbours=6)
+    return morphable.build_model(images, flows, n_prototypes=10, train_frames=train, neighbours=6)
 
 
 def test_prototypes_are_real_training_frames_and_the_reference_is_frame_zero(corpus, model):
@@ -66,7 +66,7 @@ def test_prototypes_are_real_training_frames_and_the_reference_is_frame_zero(cor
     assert model.prototype_frames[0] == 0 and len(set(model.prototype_frames.tolist())) == 10
     assert np.all(model.prototype_frames < 120), "a held-out frame became a prototype"
     for index, image in zip(model.prototype_frames, model.prototype_images):
-        np.testing.assert_array_equal(mmm.to_uint8_image(image), images[index])
+        np.testing.assert_array_equal(morphable.to_uint8_image(image), images[index])
     assert np.all(model.prototype_flows[0] == 0)
     assert set(model.flow_kinds[1:]) <= {"direct", "concatenated"}
     # the parameters map to prototype weights summing to one
@@ -80,81 +80,81 @@ def test_synthesizing_a_prototypes_parameters_reproduces_it(model):
     parameters = model.prototype_parameters()
     for index in range(model.prototype_count):
         alpha, beta = model.split(parameters[index])
-        image = mmm.synthesize(model, alpha, beta)
-        assert mmm.psnr_db(image, model.prototype_images[index], model.mask) > 45
+        image = warp.synthesize(model, alpha, beta)
+        assert morphable.psnr_db(image, model.prototype_images[index], model.mask) > 45
 
 
 def test_forward_splatting_and_backward_synthesis_agree(model):
     parameters = model.prototype_parameters()
     mixed = parameters[1] * 0.5 + parameters[3] * 0.3 + parameters[0] * 0.2
     alpha, beta = model.split(mixed)
-    backward = mmm.synthesize(model, alpha, beta)
-    forward = mmm.synthesize(model, alpha, beta, method="forward")
+    backward = warp.synthesize(model, alpha, beta)
+    forward = warp.synthesize(model, alpha, beta, method="forward")
     assert np.abs(backward - forward)[model.mask].mean() < 0.01
 
 
 def test_analysis_then_synthesis_reproduces_held_out_frames(corpus, model):
     images, flows, _ = corpus
-    result = mmm.analyze_frames(model, images, flows, start=120, stop=160, iterations=2)
+    result = analysis.analyze_frames(model, images, flows, start=120, stop=160, iterations=2)
     assert result.parameters.shape == (40, model.dimensions)
     assert result.psnr_db.mean() > 33 and result.psnr_db.min() > 28
-    alpha, beta = mmm.analyze(model, images[140], flows[140])
-    image = mmm.synthesize(model, alpha, beta)
-    assert mmm.psnr_db(image, mmm.to_float_image(images[140]), model.mask) > 30
+    alpha, beta = analysis.analyze(model, images[140], flows[140])
+    image = warp.synthesize(model, alpha, beta)
+    assert morphable.psnr_db(image, morphable.to_float_image(images[140]), model.mask) > 30
     # chunks give the same parameters as one range
-    chunk = mmm.analyze_frames(model, images, flows, start=130, stop=135, iterations=2)
+    chunk = analysis.analyze_frames(model, images, flows, start=130, stop=135, iterations=2)
     np.testing.assert_allclose(chunk.parameters, result.parameters[10:15], atol=1e-6)
 
 
 def test_analysis_refinement_improves_on_the_flow_start(corpus, model):
     images, flows, _ = corpus
-    start = mmm.analyze_frames(model, images, flows, start=125, stop=135, iterations=0).psnr_db
-    refined = mmm.analyze_frames(model, images, flows, start=125, stop=135, iterations=4).psnr_db
+    start = analysis.analyze_frames(model, images, flows, start=125, stop=135, iterations=0).psnr_db
+    refined = analysis.analyze_frames(model, images, flows, start=125, stop=135, iterations=4).psnr_db
     assert np.all(refined >= start - 1e-6) and refined.mean() > start.mean()
 
 
 def test_model_save_and_load_round_trip(tmp_path, model):
     path = tmp_path / "model.npz"
     model.save(path)
-    loaded = mmm.load_model(path)
+    loaded = morphable.load_model(path)
     np.testing.assert_array_equal(loaded.prototype_frames, model.prototype_frames)
     np.testing.assert_array_equal(loaded.shape_basis, model.shape_basis)
     assert list(loaded.flow_kinds) == list(model.flow_kinds) and loaded.info["n_prototypes"] == 10
     alpha, beta = model.split(model.prototype_parameters()[2])
-    np.testing.assert_array_equal(mmm.synthesize(loaded, alpha, beta), mmm.synthesize(model, alpha, beta))
+    np.testing.assert_array_equal(warp.synthesize(loaded, alpha, beta), warp.synthesize(model, alpha, beta))
 
 
 def test_load_model_rejects_a_file_that_is_not_a_model(tmp_path):
     path = tmp_path / "other.npz"
     np.savez(path, something=np.zeros(3))
     with pytest.raises(InputError, match="not an MMM model"):
-        mmm.load_model(path)
+        morphable.load_model(path)
 
 
 def test_corpus_too_short_for_the_prototypes_is_an_input_error(corpus):
     images, flows, _ = corpus
     with pytest.raises(InputError, match=r"30 training frames, too few for 46 prototypes.*lower mmm.prototypes"):
-        mmm.build_model(images[:30], flows[:30], n_prototypes=46)
+        morphable.build_model(images[:30], flows[:30], n_prototypes=46)
 
 
 def test_frames_and_flows_of_different_lengths_are_an_input_error(corpus):
     images, flows, _ = corpus
     with pytest.raises(InputError, match="flows for 50"):
-        mmm.build_model(images[:60], flows[:50], n_prototypes=4)
+        morphable.build_model(images[:60], flows[:50], n_prototypes=4)
 
 
 def test_concatenated_flow_composes_steps(corpus):
     images, _, _ = corpus
-    chain = mmm.concatenate_flows([images[0], images[4], images[8]])
-    direct = flowlib.flow_to_reference(images[0], images[8])
-    mask = mmm.mouth_mask((WIDTH, HEIGHT))
+    chain = morphable.concatenate_flows([images[0], images[4], images[8]])
+    direct = flow.flow_to_reference(images[0], images[8])
+    mask = morphable.mouth_mask((WIDTH, HEIGHT))
     assert np.abs(chain - direct)[mask].mean() < 0.3
 
 
 def test_paste_mouth_puts_the_crop_in_its_box():
     frame = np.zeros((30, 40, 3), np.uint8)
     crop = np.ones((10, 20, 3), np.float32)
-    out = mmm.paste_mouth(frame, crop, (5, 8, 25, 18))
+    out = paste.paste_mouth(frame, crop, (5, 8, 25, 18))
     assert out[8:18, 5:25].min() == 255 and out.sum() == 255 * 10 * 20 * 3
 
 
@@ -174,7 +174,7 @@ def test_flow_inversion_finds_the_lip_line_a_parted_mouth_comes_from(gap):
     # inside the opening, s = p + C(p) comes from a thin band at the lip line: a Newton start at s - C(s)
     # lands on one lip and stays there (residuals of several pixels, and the lips' colour fills the mouth)
     flow_field = opening_flow(gap)
-    inverse = mmm._invert_flow(flow_field, 10)
+    inverse = warp._invert_flow(flow_field, 10)
     y, x = np.mgrid[0:HEIGHT, 0:WIDTH].astype(np.float32)
     px, py = x + inverse[..., 0], y + inverse[..., 1]
     back_x = px + cv2.remap(flow_field[..., 0], px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)

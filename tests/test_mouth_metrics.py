@@ -4,9 +4,10 @@ import types
 import numpy as np
 import pytest
 
-from talkmesh import mouth_metrics, speech
-from talkmesh.errors import InputError
-from talkmesh.features import INNER_LIP_UPPER_MIDDLE
+from talkmesh.core.errors import InputError
+from talkmesh.core.features import INNER_LIP_UPPER_MIDDLE
+from talkmesh.mmm import synthesis
+from talkmesh.report import mouth_metrics
 
 WIDTH, HEIGHT = 80, 50
 
@@ -79,6 +80,6 @@ def test_an_utterance_of_zero_length_stops_synthesis_with_the_file_named(tmp_pat
     labels.write_text("frame\ttime_s\tphone\n")
     out = tmp_path / "mouth.mkv"
     with pytest.raises(InputError, match=r"frame_phones.tsv: has zero length.*at least one video frame"):
-        speech.synthesize_mouth(tmp_path / "morphable.npz", tmp_path / "model.npz", labels, 29.97, out,
+        synthesis.synthesize_mouth(tmp_path / "morphable.npz", tmp_path / "model.npz", labels, 29.97, out,
                                 parameters_path=tmp_path / "parameters.npz")
     assert not out.exists() and not (tmp_path / "parameters.npz").exists()

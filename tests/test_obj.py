@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.obj import read_obj, write_obj
 
 

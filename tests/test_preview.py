@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.audio import write_wav
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import write_npz
 from talkmesh.io.video import VideoReader, VideoWriter, probe, read_frames
-from talkmesh.preview import BACKGROUND_BGR, MeshViews, view_rotation, write_preview
+from talkmesh.report.preview import BACKGROUND_BGR, MeshViews, view_rotation, write_preview
 
 
 def test_view_rotation_looks_at_the_face_and_turns_to_three_quarters():

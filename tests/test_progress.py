@@ -1,5 +1,5 @@
 """The progress helper every frame loop reports through: frames done of total, rate, time left."""
-from talkmesh.progress import Progress, to_log
+from talkmesh.core.progress import Progress, to_log
 
 
 class Clock:

@@ -6,14 +6,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX
+from talkmesh.core.errors import InputError
+from talkmesh.core.features import FEATURE_INDEX
 from talkmesh.io.ply import write_ply
-from talkmesh.render import rasterize
 from talkmesh.studio import performance
 from talkmesh.studio.film import Filming
-from talkmesh.studio.real_rig import (FACE_MIDDLE_Y_CM, ICT_FACE_AREA, MATERIALS, NOSE_TIP_Z_CM, arkit_name,
-                                      find_blendshape_files, load_blendshape_rig, make_rig)
+from talkmesh.studio.real_rig import (
+    FACE_MIDDLE_Y_CM,
+    ICT_FACE_AREA,
+    MATERIALS,
+    NOSE_TIP_Z_CM,
+    arkit_name,
+    find_blendshape_files,
+    load_blendshape_rig,
+    make_rig,
+)
+from talkmesh.studio.render import rasterize
 
 ROOT = Path(__file__).resolve().parents[1]
 ICT = Path(os.environ.get("TALKMESH_DATA", ROOT.parent / "shared" / "data")) / "meshes" / "ict-facekit"

@@ -7,7 +7,6 @@ from collections import Counter
 
 import pytest
 import yaml
-
 from conftest import HELD_OUT
 
 # (the rule a setting belongs to, a config file changing only that setting), applied over the tiny preset

@@ -3,10 +3,10 @@ trained on the corpus frames' weights, synthesized for new phones and blended in
 import numpy as np
 import pytest
 
-from talkmesh import speech
-from talkmesh.animate import blend_examples, upper_face_examples, write_blended_meshes
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.ply import read_ply
+from talkmesh.meshik.animate import blend_examples, upper_face_examples, write_blended_meshes
+from talkmesh.mmm import paste, synthesis
 
 # example weights of each phone's pose over four examples (0 is the neutral): what the corpus animation shows
 TARGETS = {"SIL": [1.0, 0.0, 0.0, 0.0], "M": [0.6, 0.4, 0.0, 0.0], "AA": [0.1, 0.0, 0.9, 0.0],
@@ -38,7 +38,7 @@ def trained(tmp_path):
     labels, weights = corpus()
     write_labels(tmp_path / "corpus_phones.tsv", labels)
     np.savez(tmp_path / "weights.npz", weights=weights)
-    figures = speech.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
+    figures = synthesis.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
     return tmp_path, figures
 
 
@@ -47,7 +47,7 @@ def test_weights_synthesized_from_phones_reach_each_long_phone_s_pose(trained):
     assert figures["trajectory_test_nrmse_trained"] <= figures["trajectory_test_nrmse_untrained"]
     phones = [("SIL", 6), ("AA", 12), ("M", 10), ("UW", 12), ("SIL", 6)]
     write_labels(folder / "utterance.tsv", [phone for phone, frames in phones for _ in range(frames)])
-    weights = speech.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 4)
+    weights = synthesis.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 4)
     assert weights.shape == (46, 4)
     start = 0
     for phone, frames in phones:
@@ -76,7 +76,7 @@ def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_mod
     write_labels(tmp_path / "corpus_phones.tsv", labels)
     np.savez(tmp_path / "weights.npz", weights=weights[:-5])
     with pytest.raises(InputError, match=r"weights\.npz.*frames.*track_corpus"):
-        speech.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
+        synthesis.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
     assert not (tmp_path / "model.npz").exists()
 
 
@@ -84,10 +84,10 @@ def test_a_model_of_other_examples_or_an_empty_utterance_is_refused(trained):
     folder, _ = trained
     write_labels(folder / "utterance.tsv", ["SIL"] * 5)
     with pytest.raises(InputError, match=r"model\.npz.*4 example weights.*5.*meshik_corpus"):
-        speech.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 5)
+        synthesis.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 5)
     write_labels(folder / "empty.tsv", [])
     with pytest.raises(InputError, match=r"empty\.tsv.*zero length"):
-        speech.synthesize_weights(folder / "model.npz", folder / "empty.tsv", 4)
+        synthesis.synthesize_weights(folder / "model.npz", folder / "empty.tsv", 4)
 
 
 def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig):
@@ -104,9 +104,9 @@ def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig
     blink = names.index("eyeBlink_L")
     corpus_weights[22:25, blink] = 1.0
     speech_weights = np.full((8, len(names)), 0.1)
-    mixed = speech.with_background_upper_face(speech_weights, upper_face_examples(prepared), corpus_weights,
+    mixed = synthesis.with_background_upper_face(speech_weights, upper_face_examples(prepared), corpus_weights,
                                               corpus_labels)
-    picks = speech.background_frames(corpus_labels, 8)
+    picks = paste.background_frames(corpus_labels, 8)
     np.testing.assert_array_equal(mixed[:, blink], corpus_weights[picks, blink])
     assert mixed[:, blink].max() == 1.0  # the silence starts at frame 20: its blink at 22-24 is behind frames 2-4
     lower = ~upper_face_examples(prepared)

@@ -6,9 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.core.errors import InputError
+from talkmesh.corpus import face_regions, stabilize
+from talkmesh.corpus import homography as homography_fit
 from talkmesh.studio.textures import noise_texture
-from talkmesh import stabilize
-from talkmesh.errors import InputError
 
 SIZE = (320, 240)
 
@@ -88,7 +89,7 @@ def test_fit_homography_recovers_exact_correspondences():
     truth = random_homography(rng)
     src = rng.uniform([0, 0], SIZE, (200, 2))
     dst = cv2.perspectiveTransform(src[None], truth)[0]
-    estimated = stabilize.fit_homography(src, dst)
+    estimated = homography_fit.fit_homography(src, dst)
     assert estimated[2, 2] == 1.0
     assert np.abs(cv2.perspectiveTransform(src[None], estimated)[0] - dst).max() < 1e-8
 
@@ -98,13 +99,13 @@ def test_fit_homography_refines_noisy_correspondences_to_the_least_squares_optim
     truth = random_homography(rng)
     src = rng.uniform([0, 0], SIZE, (400, 2))
     dst = cv2.perspectiveTransform(src[None], truth)[0] + rng.normal(0, 0.5, (400, 2))
-    estimated = stabilize.fit_homography(src, dst)
+    estimated = homography_fit.fit_homography(src, dst)
     opencv = cv2.findHomography(src, dst, 0)[0]  # DLT + 10 LM iterations on the same error
 
     def error(homography):
         return ((cv2.perspectiveTransform(src[None], homography)[0] - dst) ** 2).sum()
     assert error(estimated) <= error(opencv) * (1 + 1e-9)
-    assert stabilize.corner_error_px(np.array([np.eye(3), estimated]), np.array([np.eye(3), truth]), SIZE)[1] < 0.2
+    assert homography_fit.corner_error_px(np.array([np.eye(3), estimated]), np.array([np.eye(3), truth]), SIZE)[1] < 0.2
 
 
 @pytest.mark.parametrize("robust", ["huber", "tukey"])
@@ -114,10 +115,10 @@ def test_robust_fit_ignores_gross_outliers(robust):
     src = rng.uniform([0, 0], SIZE, (300, 2))
     dst = cv2.perspectiveTransform(src[None], truth)[0] + rng.normal(0, 0.05, (300, 2))
     dst[:60] += rng.normal(0, 20, (60, 2))
-    pair = lambda homography: stabilize.corner_error_px(np.array([np.eye(3), homography]),
+    pair = lambda homography: homography_fit.corner_error_px(np.array([np.eye(3), homography]),
                                                         np.array([np.eye(3), truth]), SIZE)[1]
-    assert pair(stabilize.fit_homography(src, dst, robust=robust)) < 0.05
-    assert pair(stabilize.fit_homography(src, dst)) > 0.5
+    assert pair(homography_fit.fit_homography(src, dst, robust=robust)) < 0.05
+    assert pair(homography_fit.fit_homography(src, dst)) > 0.5
 
 
 def test_weights_select_the_correspondences_that_count():
@@ -128,7 +129,7 @@ def test_weights_select_the_correspondences_that_count():
     dst[:20] += 15.0
     weights = np.ones(100)
     weights[:20] = 0
-    estimated = stabilize.fit_homography(src, dst, weights=weights)
+    estimated = homography_fit.fit_homography(src, dst, weights=weights)
     assert np.abs(cv2.perspectiveTransform(src[20:][None], estimated)[0] - dst[20:]).max() < 1e-6
 
 
@@ -139,20 +140,20 @@ def test_weights_select_the_correspondences_that_count():
 def test_scale_homographies_maps_pixel_centres_between_sizes():
     rng = np.random.default_rng(5)
     small = random_homography(rng)
-    full = stabilize.scale_homographies(small, SIZE, (640, 480))
+    full = homography_fit.scale_homographies(small, SIZE, (640, 480))
     points = rng.uniform([0, 0], SIZE, (20, 2))
     to_full = lambda p: (p + 0.5) * 2 - 0.5
     mapped_small = cv2.perspectiveTransform(points[None], small)[0]
     assert np.allclose(cv2.perspectiveTransform(to_full(points)[None], full)[0], to_full(mapped_small))
-    assert np.allclose(stabilize.scale_homographies(full, (640, 480), SIZE), small)
+    assert np.allclose(homography_fit.scale_homographies(full, (640, 480), SIZE), small)
 
 
 def test_corner_error_compares_motion_relative_to_frame_zero():
     shift = np.eye(3)
     shift[0, 2] = 0.3
     truth = np.array([np.eye(3), np.eye(3)]) @ np.diag([1.1, 1.1, 1.0])  # a constant pose: no motion
-    assert np.allclose(stabilize.corner_error_px(np.array([np.eye(3), np.eye(3)]), truth, SIZE), 0)
-    assert np.allclose(stabilize.corner_error_px(np.array([np.eye(3), shift]), np.array([np.eye(3)] * 2), SIZE),
+    assert np.allclose(homography_fit.corner_error_px(np.array([np.eye(3), np.eye(3)]), truth, SIZE), 0)
+    assert np.allclose(homography_fit.corner_error_px(np.array([np.eye(3), shift]), np.array([np.eye(3)] * 2), SIZE),
                        [0, 0.3])
 
 
@@ -172,14 +173,14 @@ def test_stabilize_recovers_known_homographies():
     frames, truths = synthetic_sequence(seed=7)
     motion = stabilize.estimate_head_motion(iter(frames), rigid_mask())
     assert motion.homographies.shape == (len(frames), 3, 3)
-    errors = stabilize.corner_error_px(motion.homographies, truths, SIZE)
+    errors = homography_fit.corner_error_px(motion.homographies, truths, SIZE)
     assert errors.max() < 0.1, errors
 
 
 def test_stabilize_ignores_masked_nonrigid_mouth_and_moving_background():
     frames, truths = synthetic_sequence(seed=8, nonrigid=True, background=True)
     motion = stabilize.estimate_head_motion((frame for frame in frames), rigid_mask())
-    errors = stabilize.corner_error_px(motion.homographies, truths, SIZE)
+    errors = homography_fit.corner_error_px(motion.homographies, truths, SIZE)
     assert errors.max() < 0.1, errors
 
 
@@ -187,7 +188,7 @@ def test_stabilize_resizes_frames_to_the_analysis_size():
     frames, truths = synthetic_sequence(seed=9, frame_count=3)
     large = [cv2.resize(frame, (640, 480), interpolation=cv2.INTER_CUBIC) for frame in frames]
     motion = stabilize.estimate_head_motion(large, rigid_mask())
-    assert stabilize.corner_error_px(motion.homographies, truths, SIZE).max() < 0.15
+    assert homography_fit.corner_error_px(motion.homographies, truths, SIZE).max() < 0.15
     assert motion.residuals[0] == 0 and motion.residuals[1:].max() < 5.0
 
 
@@ -211,7 +212,7 @@ def test_empty_video_raises_input_error():
 def test_head_mask_without_a_face_says_how_to_set_the_mask():
     blank = np.full((240, 320, 3), 128, np.uint8)
     with pytest.raises(InputError) as error:
-        stabilize.head_mask(blank, source="corpus.mp4")
+        face_regions.head_mask(blank, source="corpus.mp4")
     message = str(error.value)
     assert "corpus.mp4" in message and "no face" in message and "stabilize.mask" in message
 
@@ -219,7 +220,7 @@ def test_head_mask_without_a_face_says_how_to_set_the_mask():
 def test_head_mask_override_keeps_forehead_and_nose_and_drops_eyes_and_mouth():
     blank = np.full((240, 320, 3), 128, np.uint8)
     face = [100, 60, 220, 200]  # in a 640x480 video: scaled by one half
-    mask = stabilize.head_mask(blank, override=[200, 120, 440, 400], override_size=(640, 480))
+    mask = face_regions.head_mask(blank, override=[200, 120, 440, 400], override_size=(640, 480))
     assert mask.shape == (240, 320)
     assert mask[65, 160] and mask[145, 160]  # forehead, nose
     left_eye = (int(60 + 0.36 * 140), int(100 + 0.3 * 120))
@@ -230,20 +231,20 @@ def test_head_mask_override_keeps_forehead_and_nose_and_drops_eyes_and_mouth():
 
 def test_head_mask_override_with_explicit_exclusions():
     blank = np.zeros((100, 100, 3), np.uint8)
-    mask = stabilize.head_mask(blank, override={"face": [10, 10, 90, 90], "exclude": [[40, 20, 60, 40]]})
+    mask = face_regions.head_mask(blank, override={"face": [10, 10, 90, 90], "exclude": [[40, 20, 60, 40]]})
     assert not mask[30, 50] and mask[30, 35]
 
 
 def test_malformed_override_raises_input_error():
     with pytest.raises(InputError, match="stabilize.mask"):
-        stabilize.head_mask(np.zeros((100, 100, 3), np.uint8), override=[1, 2, 3])
+        face_regions.head_mask(np.zeros((100, 100, 3), np.uint8), override=[1, 2, 3])
 
 
 def test_mouth_box_is_the_lower_face_and_crops_inside_the_image():
-    box = stabilize.mouth_box([100, 50, 220, 170], image_size=(240, 160))
+    box = face_regions.mouth_box([100, 50, 220, 170], image_size=(240, 160))
     assert box[1] > 50 + 0.5 * 120 and box[3] == 160
     assert 100 < box[0] < box[2] < 220
-    crop = stabilize.crop_box(np.zeros((160, 240)), box)
+    crop = face_regions.crop_box(np.zeros((160, 240)), box)
     assert crop.shape == (box[3] - box[1], box[2] - box[0])
 
 
@@ -282,8 +283,8 @@ def read_frames(path, size=SIZE, limit=None):
 def test_head_mask_finds_a_face_in_every_grid_clip():
     for path in grid_clips():
         first = read_frames(path, limit=1)[0]
-        mask = stabilize.head_mask(first, source=path)
-        face = stabilize.detect_face(first)
+        mask = face_regions.head_mask(first, source=path)
+        face = face_regions.detect_face(first)
         assert mask.sum() > 2000, path
         assert face[0] > 20 and face[2] < 300, path  # a face-sized box, not the frame
 
@@ -293,7 +294,7 @@ def test_stabilization_reduces_rigid_point_jitter_on_grid():
     report = []
     for path in grid_clips():
         frames = read_frames(path)
-        mask = stabilize.head_mask(frames[0], source=path)
+        mask = face_regions.head_mask(frames[0], source=path)
         motion = stabilize.estimate_head_motion(iter(frames), mask, source=path.name)
         stills = [stabilize.stabilize_frame(frame, homography)
                   for frame, homography in zip(frames, motion.homographies)]

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from talkmesh.features import FEATURE_INDEX
+from talkmesh.core.features import FEATURE_INDEX
 from talkmesh.studio import performance
 from talkmesh.studio.rig import build_rig
 

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.textgrid import Alignment, Segment, frame_labels, read_textgrid, write_textgrid
 
 LONG_FORMAT = '''File type = "ooTextFile"

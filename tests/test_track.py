@@ -6,10 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
+from talkmesh.core.errors import InputError
+from talkmesh.core.features import FEATURE_INDEX, INNER_LIP
 from talkmesh.studio.textures import noise_texture
-from talkmesh import track
-from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, INNER_LIP
+from talkmesh.tracking import landmarks, point_sets, tracker
 
 SIZE = (320, 240)
 
@@ -55,11 +55,11 @@ def errors(result, truth):
 
 def test_tracks_known_motion_to_sub_pixel_accuracy(sequence):
     frames, truth = sequence
-    result = track.track_points(frames, truth[0])
+    result = tracker.track_points(frames, truth[0])
     error = errors(result, truth)
     assert result.points.shape == (40, 48, 2) and result.flags.shape == (40, 48)
     assert result.fb_error_px.shape == (40, 48)
-    full = np.setdiff1d(np.arange(48), sorted(track.BOUNDARY_SIDES))
+    full = np.setdiff1d(np.arange(48), sorted(point_sets.BOUNDARY_SIDES))
     # affine alignment with the first frame follows the 1.5 degree rotation and 2 % zoom, on full windows and
     # on one-sided ones alike (measured 0.025 px mean, 0.049 px 95th percentile on full windows; 0.028 px overall)
     assert error[:, full].mean() < 0.04 and np.percentile(error[:, full], 95) < 0.08
@@ -78,11 +78,11 @@ def test_forward_backward_check_flags_points_under_an_occluding_patch(sequence):
     x0, y0 = int(centre[0]) - 30, int(centre[1]) - 30
     for index in occluded_frames:  # a patch of fresh noise, different in every frame
         frames[index][y0:y0 + 60, x0:x0 + 60] = rng.integers(0, 255, (60, 60, 1), dtype=np.uint8)
-    result = track.track_points(frames, truth[0])
-    full = np.isin(np.arange(48), sorted(track.BOUNDARY_SIDES), invert=True)
+    result = tracker.track_points(frames, truth[0])
+    full = np.isin(np.arange(48), sorted(point_sets.BOUNDARY_SIDES), invert=True)
     # (a one-sided window whose side lies outside the patch rightly keeps tracking)
     inside = lambda t: (np.abs(truth[t] - centre).max(axis=1) < 14) & full
-    flagged = (result.flags & (track.DENSE | track.LOST)) != 0
+    flagged = (result.flags & (point_sets.DENSE | point_sets.LOST)) != 0
     error = errors(result, truth)
     for index in occluded_frames:  # flagged, or (a window straddling the patch's edge) still on track
         assert flagged[index][inside(index)].mean() >= 0.5
@@ -97,13 +97,13 @@ def test_keyframe_corrections_pull_the_error_to_zero_at_keyframes(sequence):
     frames, truth = sequence
     rng = np.random.default_rng(2)
     wrong_start = truth[0] + rng.normal(0, 1.5, (48, 2))  # a careless first click: the track carries it along
-    plain = errors(track.track_points(frames, wrong_start), truth)
+    plain = errors(tracker.track_points(frames, wrong_start), truth)
     corrections = {0: wrong_start, 20: truth[20], 39: truth[39]}
-    corrected = track.track_points(frames, wrong_start, corrections=corrections)
+    corrected = tracker.track_points(frames, wrong_start, corrections=corrections)
     error = errors(corrected, truth)
     assert error[20].max() == 0 and error[39].max() == 0
     np.testing.assert_array_equal(corrected.keyframes, [0, 20, 39])
-    assert (corrected.flags[20] & track.KEYFRAME).all()
+    assert (corrected.flags[20] & point_sets.KEYFRAME).all()
     # the blend shrinks linearly towards the correct keyframe
     assert error[15].mean() < 0.4 * plain[15].mean()
     assert error[25:39].mean() < 0.1 * plain[25:39].mean()
@@ -112,10 +112,10 @@ def test_keyframe_corrections_pull_the_error_to_zero_at_keyframes(sequence):
 
 def test_streams_a_one_pass_iterator_with_corrections(sequence):
     frames, truth = sequence
-    listed = track.track_points(frames, truth[0], corrections={30: truth[30]})
-    streamed = track.track_points(iter(frames), truth[0], corrections={30: truth[30]})
+    listed = tracker.track_points(frames, truth[0], corrections={30: truth[30]})
+    streamed = tracker.track_points(iter(frames), truth[0], corrections={30: truth[30]})
     np.testing.assert_allclose(streamed.points, listed.points)
-    tuples = track.track_points(((i, i / 30, f) for i, f in enumerate(frames)), truth[0])
+    tuples = tracker.track_points(((i, i / 30, f) for i, f in enumerate(frames)), truth[0])
     assert errors(tuples, truth).mean() < 0.12
 
 
@@ -131,12 +131,12 @@ def write_clip(path, frames):
 def test_reads_a_video_file(tmp_path, sequence):
     frames, truth = sequence
     path = write_clip(tmp_path / "clip.mkv", frames[:10])
-    result = track.track_points(path, truth[0])
+    result = tracker.track_points(path, truth[0])
     assert errors(result, truth[:10]).mean() < 0.12
 
 
 def test_track_video_takes_a_known_head_motion_and_refuses_one_of_another_length(tmp_path, sequence):
-    from talkmesh.animate import track_video
+    from talkmesh.tracking.clips import track_video
     frames, truth = sequence
     video = write_clip(tmp_path / "corpus.mkv", frames[:10])
     (tmp_path / "points.json").write_text(json.dumps(truth[0].tolist()))
@@ -162,43 +162,43 @@ def test_lost_tracks_name_the_video_and_frame_and_suggest_corrections(sequence):
     cut = [frame if i < 12 else cv2.cvtColor(textured_image(100 + i, SIZE), cv2.COLOR_GRAY2BGR)
            for i, frame in enumerate(frames)]
     with pytest.raises(InputError, match=r"interview\.mp4.*frame 1[2-9].*tracking\.corrections"):
-        track.track_points(cut, truth[0], name="interview.mp4")
+        tracker.track_points(cut, truth[0], name="interview.mp4")
     blank = [frame if i < 8 else np.full_like(frame, 128) for i, frame in enumerate(frames)]
     with pytest.raises(InputError, match=r"frame 8.*tracking\.corrections"):
-        track.track_points(blank, truth[0], name="interview.mp4")
+        tracker.track_points(blank, truth[0], name="interview.mp4")
     leaving = truth[0].copy()
     leaving[0] = (SIZE[0] - 1.5, 100)
     shifted = [np.roll(frame, 3 * i, axis=1) for i, frame in enumerate(frames)]
     with pytest.raises(InputError, match=r"left the 320x240 image"):
-        track.track_points(shifted, leaving, name="interview.mp4")
+        tracker.track_points(shifted, leaving, name="interview.mp4")
     del rng
 
 
 def test_corrections_past_the_end_and_bad_corrections_are_input_errors(sequence):
     frames, truth = sequence
     with pytest.raises(InputError, match="tracking.corrections.*frame 99"):
-        track.track_points(frames[:10], truth[0], corrections={99: truth[0]})
+        tracker.track_points(frames[:10], truth[0], corrections={99: truth[0]})
     with pytest.raises(InputError, match=r"tracking.corrections\[5\].*47 points"):
-        track.track_points(frames[:10], truth[0], corrections={5: truth[0][:47]})
+        tracker.track_points(frames[:10], truth[0], corrections={5: truth[0][:47]})
 
 
 def test_load_points_reads_both_layouts_and_rejects_bad_files(tmp_path):
     points = np.arange(96, dtype=float).reshape(48, 2) + 0.25
     (tmp_path / "a.json").write_text(json.dumps({"names": [], "points": points.tolist()}))
     (tmp_path / "b.json").write_text(json.dumps(points.tolist()))
-    np.testing.assert_array_equal(track.load_points(tmp_path / "a.json"), points)
-    np.testing.assert_array_equal(track.load_points(tmp_path / "b.json"), points)
+    np.testing.assert_array_equal(point_sets.load_points(tmp_path / "a.json"), points)
+    np.testing.assert_array_equal(point_sets.load_points(tmp_path / "b.json"), points)
     (tmp_path / "short.json").write_text(json.dumps({"points": points[:40].tolist()}))
     with pytest.raises(InputError, match=r"short\.json: has 40 points, the tracker needs 48"):
-        track.load_points(tmp_path / "short.json")
+        point_sets.load_points(tmp_path / "short.json")
     (tmp_path / "nan.json").write_text(json.dumps({"points": points.tolist()}).replace("2.25", "NaN", 1))
     with pytest.raises(InputError, match=r"nan\.json: .*NaN"):
-        track.load_points(tmp_path / "nan.json")
+        point_sets.load_points(tmp_path / "nan.json")
     (tmp_path / "text.json").write_text("x y\n1 2\n")
     with pytest.raises(InputError, match=r"text\.json: is not valid JSON"):
-        track.load_points(tmp_path / "text.json")
+        point_sets.load_points(tmp_path / "text.json")
     with pytest.raises(InputError, match="does not exist"):
-        track.load_points(tmp_path / "missing.json")
+        point_sets.load_points(tmp_path / "missing.json")
 
 
 def test_automatic_points_without_mediapipe_say_how_to_install_it():
@@ -208,7 +208,7 @@ def test_automatic_points_without_mediapipe_say_how_to_install_it():
     except ImportError:
         pass
     with pytest.raises(InputError, match=r"pip install talkmesh\[mediapipe\]"):
-        track.initial_points_automatic(np.zeros((240, 320, 3), np.uint8))
+        landmarks.initial_points_automatic(np.zeros((240, 320, 3), np.uint8))
 
 
 def render_take(rig, seed, count):
@@ -229,7 +229,7 @@ def studio_take(rig):
 
 def test_tracks_a_studio_render_within_half_a_pixel_without_drift(studio_take):
     frames, truth = studio_take
-    result = track.track_points(frames, truth[0])
+    result = tracker.track_points(frames, truth[0])
     error = errors(result, truth)
     inner = list(INNER_LIP)
     others = np.setdiff1d(np.arange(48), inner)
@@ -248,12 +248,12 @@ def test_points_are_looked_for_again_where_their_support_moved_them():
     keyframe_points = rng.uniform(100, 300, (48, 2))
     moved = keyframe_points @ np.array([[1.02, 0.03], [-0.04, 0.97]]).T + (5.0, -3.0)
     estimate = moved + rng.normal(0, 0.01, moved.shape)
-    rows, starts = track._supported_starts(keyframe_points, estimate)
+    rows, starts = tracker._supported_starts(keyframe_points, estimate)
     assert set(INNER_LIP) <= set(rows.tolist())
     assert np.abs(starts - moved[rows]).max() < 0.1
     # an inner lip point whose own estimate slid 8 px away is still predicted where its lip is
     estimate[FEATURE_INDEX["lip_inner_lower_middle"]] += (0.0, -8.0)
-    rows, starts = track._supported_starts(keyframe_points, estimate)
+    rows, starts = tracker._supported_starts(keyframe_points, estimate)
     row = list(rows).index(FEATURE_INDEX["lip_inner_lower_middle"])
     assert np.linalg.norm(starts[row] - moved[FEATURE_INDEX["lip_inner_lower_middle"]]) < 0.1
 
@@ -271,7 +271,7 @@ def test_automatic_points_on_a_grid_clip_fall_on_the_face_in_feature_order():
     if not clip.is_file():
         pytest.skip("no real data")
     frame = next(iter(VideoReader(clip)))[2]
-    points = track.initial_points_automatic(frame)
+    points = landmarks.initial_points_automatic(frame)
     name = FEATURE_INDEX
     assert points.shape == (48, 2)
     # the subject's right eye is on the image's left, eyes above the nose tip above the mouth above the chin
@@ -305,7 +305,7 @@ def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
     opened = keyframe_points.copy()
     opened[[25, 26, 27, 28, 29, 35, 36, 37, 40, 41, 42, 43, 44, 47]] += (0.0, 9.0)
     moved = opened @ linear.T + (6.0, -4.0)
-    prior = track._ShapePrior(keyframe_points, moved, 0.025)
+    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
     refined = np.ones(48, bool)
     rows, places, limits = prior.inner(moved, refined, 2.0)
     assert sorted(rows.tolist()) == [31, 32, 33, 35, 36, 37]
@@ -328,15 +328,15 @@ def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
 
 def test_shape_prior_keeps_a_studio_render_closer_to_the_truth(studio_take):
     frames, truth = studio_take
-    with_prior = track.track_points(frames, truth[0])
-    without = track.track_points(frames, truth[0], shape_tolerance=0)
+    with_prior = tracker.track_points(frames, truth[0])
+    without = tracker.track_points(frames, truth[0], shape_tolerance=0)
     mouth = list(range(18, 38))
     error, plain = errors(with_prior, truth)[:, mouth], errors(without, truth)[:, mouth]
     print(f"mouth error with the shape prior {error.mean():.3f} px (max {error.max():.2f}), "
           f"without {plain.mean():.3f} px (max {plain.max():.2f})")
     # measured 0.221 px (max 3.40) against 0.261 px (max 6.68)
     assert error.mean() < plain.mean() and error.max() <= plain.max() + 0.25
-    assert not (without.flags & track.PRIOR).any()
+    assert not (without.flags & point_sets.PRIOR).any()
 
 
 def test_eyelids_follow_a_blink_in_a_studio_render(rig):
@@ -346,8 +346,8 @@ def test_eyelids_follow_a_blink_in_a_studio_render(rig):
                                                           FEATURE_INDEX["left_eye_bottom"]]], axis=2)
     blink = np.arange(17, 25)  # this take's lids close in frames 18-20 and open by frame 23
     assert opening[19].max() < 0.3 * opening[0].min()
-    error = errors(track.track_points(frames, points[0]), points)[blink][:, tops]
-    full = errors(track.track_points(frames, points[0], lid_windows=False), points)[blink][:, tops]
+    error = errors(tracker.track_points(frames, points[0]), points)[blink][:, tops]
+    full = errors(tracker.track_points(frames, points[0], lid_windows=False), points)[blink][:, tops]
     print(f"eye tops in the blink: {error.mean():.2f} px (max {error.max():.1f}), "
           f"full windows {full.mean():.2f} px (max {full.max():.1f})")
     # measured 1.10 px (max 2.4) against 3.02 px (max 8.6)
@@ -364,7 +364,7 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
     posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
     posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
     moved = posed @ linear.T + (6.0, -4.0)
-    prior = track._ShapePrior(keyframe_points, moved, 0.025)
+    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
     rows, places = prior.along_outer_lip(moved)
     assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
     np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # the true layout keeps its places

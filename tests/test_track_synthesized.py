@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.io import wavfile
 
-from talkmesh.animate import track_synthesized
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.video import VideoReader, VideoWriter
-from talkmesh.speech import paste_face, pasted_frames
+from talkmesh.mmm.paste import paste_face, pasted_frames
 from talkmesh.studio.textures import noise_texture
+from talkmesh.tracking.clips import track_synthesized
 
 FACE = (160, 120)     # the analysis size of this small corpus (width, height)
 SOURCE = (320, 240)   # its video's size

@@ -4,8 +4,9 @@ import logging
 import numpy as np
 import pytest
 
-from talkmesh import trajectory
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
+from talkmesh.mmm import phones as phone_labels
+from talkmesh.mmm import trajectory
 
 DIMENSIONS = 3
 TARGETS = {"SIL": [0.0, 0.0, 0.0], "M": [-2.0, 0.5, 0.0], "AA": [3.0, 1.0, -1.0], "IY": [1.0, -2.0, 0.5],
@@ -69,7 +70,7 @@ def test_banded_solve_equals_a_dense_solve(models, order):
     labels = labels_of([("SIL", 3), ("S", 2), ("IY", 5), ("M", 1), ("UW", 7), ("SIL", 4)])
     y = trajectory.synthesize_trajectory(models, labels, smoothness=0.7)
     means, variances, _ = models.targets(labels)
-    weights = 1.0 / trajectory.durations(labels)
+    weights = 1.0 / phone_labels.durations(labels)
     for k in range(models.dimensions):
         matrix = trajectory.system_matrix(models, labels, k, smoothness=0.7)
         operator = trajectory.difference_operator(len(labels), order)
@@ -185,7 +186,7 @@ def test_models_round_trip_through_arrays(models):
 
 def test_utterance_ranges_split_the_corpus_at_long_silences():
     labels = labels_of([("SIL", 5), ("AA", 10), ("SIL", 12), ("M", 4), ("SIL", 3), ("IY", 6), ("SIL", 14)])
-    ranges = trajectory.utterance_ranges(labels, min_silence_frames=10)
+    ranges = phone_labels.utterance_ranges(labels, min_silence_frames=10)
     assert ranges == [(0, 21), (21, len(labels))]
 
 

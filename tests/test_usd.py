@@ -9,11 +9,10 @@ pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-co
 
 from pxr import Usd, UsdGeom, UsdMedia  # noqa: E402
 
-from talkmesh.errors import InputError  # noqa: E402
+from talkmesh.core.errors import InputError  # noqa: E402
 from talkmesh.io.audio import write_wav  # noqa: E402
 from talkmesh.io.ply import read_ply, write_ply  # noqa: E402
-from talkmesh.io.usd import (iterate_mesh_frames, read_mesh_frame, read_usd_points, validate_usd,  # noqa: E402
-                             write_usd)
+from talkmesh.io.usd import iterate_mesh_frames, read_mesh_frame, read_usd_points, validate_usd, write_usd  # noqa: E402
 
 FPS = Fraction(30000, 1001)
 TINY = Path("/tmp/tiny2/results")

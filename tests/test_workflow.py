@@ -4,11 +4,10 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from conftest import HELD_OUT
+
 from talkmesh.io.ply import read_ply
 from talkmesh.io.video import VideoReader, probe
-
 
 # tiny_run (the workflow on the tiny preset, run once per test session) is in conftest.py
 

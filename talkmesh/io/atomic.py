@@ -1,7 +1,7 @@
 """Write files so that a crash never leaves a half-written file under the final name.
 
 A write that fails because the disk is full or the folder cannot be written to raises
-:class:`talkmesh.errors.InputError` naming the file and what to do, instead of a bare ``OSError``.
+:class:`talkmesh.core.errors.InputError` naming the file and what to do, instead of a bare ``OSError``.
 """
 import contextlib
 import errno
@@ -10,7 +10,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 
 _DISK_FULL = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG}
 _NOT_WRITABLE = {errno.EROFS, errno.EACCES, errno.EPERM}

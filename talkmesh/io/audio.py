@@ -11,7 +11,7 @@ import numpy as np
 import scipy.signal
 import soundfile
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 from talkmesh.io.video import ffmpeg_message, probe, run_ffmpeg
 

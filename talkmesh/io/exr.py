@@ -2,11 +2,11 @@
 
 A flow ``C`` of shape ``(H, W, 2)`` float32 is stored as two FLOAT channels ``u`` (x, pixels) and ``v``
 (y, pixels) with lossless ZSTD compression (ZIP is also available). It lives on the reference image's
-grid, ``ref(p) ≈ frame(p + C(p))`` (``talkmesh.flow``).
+grid, ``ref(p) ≈ frame(p + C(p))`` (``talkmesh.corpus.flow``).
 
 Chunk format
 ------------
-The flow rule runs one Snakemake job per frame range (``talkmesh.flow.frame_chunks``); each job writes one
+The flow rule runs one Snakemake job per frame range (``talkmesh.corpus.flow.frame_chunks``); each job writes one
 **multi-part EXR** holding its frames, one part per frame, named ``frame000123``. Every part carries the
 integer attributes ``frame`` (its frame index), ``chunk_start`` and ``chunk_frames``. One file per job keeps
 the job's output a single atomic artifact (a killed job leaves nothing under the final name, no half-filled
@@ -24,14 +24,18 @@ Pitfalls of the ``OpenEXR`` 3.5 module handled here: strided arrays are written 
 are made contiguous), header and channel dicts empty when the ``with`` block exits (so everything is copied
 inside it), and float64 is rejected (so flows are cast to float32).
 """
+import logging
 import zlib
 from pathlib import Path
 
 import numpy as np
 import OpenEXR
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
+from talkmesh.io import exr
 from talkmesh.io.atomic import atomic_path
+
+log = logging.getLogger("talkmesh")
 
 COMPRESSIONS = {"zstd": OpenEXR.ZSTD_COMPRESSION, "zip": OpenEXR.ZIP_COMPRESSION}
 _EXR_MAGIC = b"\x76\x2f\x31\x01"
@@ -241,3 +245,57 @@ def _part_contents(path, part, producer):
 
 def _bad_file(path, problem, producer):
     return InputError(path, problem, producer or "delete the file and rerun the rule that wrote it")
+
+
+class FlowSource:
+    """Corpus flows, streamed: an in-memory ``(T, h, w, 2)`` array or the flow stage's chunk files."""
+
+    def __init__(self, flows):
+        if isinstance(flows, (str, Path)):
+            flows = [flows]
+        if isinstance(flows, np.ndarray):
+            if flows.ndim != 4 or flows.shape[3] != 2:
+                raise InputError("flows", f"have shape {flows.shape}, expected (T, h, w, 2)",
+                                 "pass the flow chunk files or a (T, h, w, 2) array")
+            self.array, self.paths = flows, None
+            self.starts = np.array([0])
+            self.frame_count = len(flows)
+        else:
+            self.array, self.paths = None, [Path(p) for p in flows]
+            starts, count = [], 0
+            for path in self.paths:
+                attributes = exr.read_attributes(path, producer="rerun the flow rule: snakemake --forcerun flow")
+                starts.append(int(attributes["chunk_start"]))
+                count = max(count, int(attributes["chunk_start"]) + int(attributes["chunk_frames"]))
+            order = np.argsort(starts)
+            self.paths = [self.paths[i] for i in order]
+            self.starts = np.asarray(starts)[order]
+            self.frame_count = count
+        self._cached = (None, None)
+
+    def chunks(self):
+        """Yield ``(start_frame, (n, h, w, 2) float32)`` in frame order."""
+        if self.array is not None:
+            yield 0, self.array
+            return
+        for number in range(len(self.paths)):
+            yield int(self.starts[number]), self._chunk(number)
+
+    def __iter__(self):
+        for start, flows in self.chunks():
+            for offset in range(len(flows)):
+                yield start + offset, flows[offset]
+
+    def __getitem__(self, index):
+        index = int(index)
+        if self.array is not None:
+            return self.array[index]
+        number = int(np.searchsorted(self.starts, index, side="right") - 1)
+        flows = self._chunk(number)
+        return flows[index - self.starts[number]]
+
+    def _chunk(self, number):
+        if self._cached[0] != number:
+            frames, flows = exr.read_flow_chunk(self.paths[number], producer="rerun the flow rule: snakemake --forcerun flow")
+            self._cached = (number, flows)
+        return self._cached[1]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
 _FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
@@ -49,14 +49,14 @@ class _Blob:
 
 
 def vertex_normals(vertices, faces):
-    """Area-weighted unit vertex normals (:func:`talkmesh.render.vertex_normals`); vertices on no triangle get +z,
+    """Area-weighted unit vertex normals (:func:`talkmesh.core.geometry.vertex_normals`); vertices on no triangle get +z,
     since glTF wants a unit normal everywhere.
 
     Returns
     -------
     (n, 3) float32
     """
-    from talkmesh.render import vertex_normals as area_weighted_normals
+    from talkmesh.core.geometry import vertex_normals as area_weighted_normals
 
     normals = area_weighted_normals(np.asarray(vertices, dtype=np.float64), faces)
     normals[np.linalg.norm(normals, axis=1) == 0] = (0.0, 0.0, 1.0)

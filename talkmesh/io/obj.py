@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 from talkmesh.io.ply import triangulate_polygons
 

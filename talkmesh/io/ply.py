@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
 _PLY_TYPES = {

@@ -10,7 +10,7 @@ import zipfile
 
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
 # The earliest time a zip entry can carry: fixed, so an archive's bytes depend on its arrays only.

@@ -16,7 +16,7 @@ import dataclasses
 import math
 import re
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
 SILENCE = "SIL"

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
+from talkmesh.core.progress import Progress
 from talkmesh.io.atomic import atomic_path
 from talkmesh.io.ply import read_ply
-from talkmesh.progress import Progress
 
 log = logging.getLogger("talkmesh")
 

@@ -9,6 +9,7 @@ bit-exact flags), so cached workflow outputs do not change when nothing changed.
 """
 import contextlib
 import glob
+import logging
 import os
 import re
 import subprocess
@@ -19,8 +20,10 @@ import cv2
 import imageio_ffmpeg
 import numpy as np
 
-from talkmesh.errors import InputError
+from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
+
+log = logging.getLogger("talkmesh")
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 MAX_FRAME_SIZE = (7680, 4320)  # 8K UHD: larger frames are refused before a frame is decoded
@@ -446,3 +449,45 @@ def concatenate(video_paths, out_path):
         if result.returncode != 0:
             raise RuntimeError(f"ffmpeg could not join {len(video_paths)} videos into {out_path}: "
                                f"{ffmpeg_message(result.stderr)}")
+
+
+class FrameSource:
+    """Mouth crops of a corpus, re-readable: a video path or reader, or an in-memory ``(T, h, w, 3)`` array."""
+
+    def __init__(self, frames):
+        if isinstance(frames, (str, Path)):
+            frames = VideoReader(frames)
+        if isinstance(frames, VideoReader):
+            self.reader, self.array = frames, None
+            self.frame_count = frames.frame_count
+            self.name = str(frames.path)
+        else:
+            array = np.asarray(frames)
+            if array.ndim != 4 or array.shape[3] != 3:
+                raise InputError("mouth frames", f"have shape {array.shape}, expected (T, h, w, 3)",
+                                 "pass the mouth video (results/corpus/mouth.mkv) or a (T, h, w, 3) array")
+            self.reader, self.array = None, array
+            self.frame_count = len(array)
+            self.name = "mouth frames"
+
+    def __iter__(self):
+        """Yield ``(index, (h, w, 3) uint8 or float frame)`` in order."""
+        if self.array is not None:
+            yield from enumerate(self.array)
+            return
+        for index, _, frame in self.reader:
+            yield index, frame
+
+    def take(self, indices):
+        """``{index: frame}`` of the given frames, in one pass."""
+        wanted = set(int(i) for i in indices)
+        found = {}
+        if not wanted:
+            return found
+        last = max(wanted)
+        for index, frame in self:
+            if index in wanted:
+                found[index] = frame
+            if index >= last:
+                break
+        return found

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from talkmesh.features import FEATURE_NAMES
+from talkmesh.core.features import FEATURE_NAMES
 from talkmesh.io.audio import write_wav
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import write_json, write_npz, write_text

@@ -4,7 +4,7 @@ The folder holds a neutral mesh (``neutral*`` or ``generic_neutral_mesh*``) and 
 an ARKit blendshape (``jawOpen.obj``, ``eyeBlink_L.obj`` or ``eyeBlinkLeft.ply``), beside it or in an
 ``expressions/`` subfolder, all of one connectivity. The 48 feature vertices come from ``vertex_indices.json``
 (ICT's 68 iBUG landmarks, ``idx_to_landmark_verts``) or from ``feature_vertices.json`` (48 ids in
-:data:`talkmesh.features.FEATURE_NAMES` order, as the studio writes them).
+:data:`talkmesh.core.features.FEATURE_NAMES` order, as the studio writes them).
 
 Frame and units
     The rig frame of the procedural rig: centimetres, x to the subject's left, y up, z out of the face. A rig
@@ -35,10 +35,10 @@ import numpy as np
 from scipy.interpolate import splev, splprep
 from scipy.spatial import cKDTree
 
-from talkmesh.errors import InputError
-from talkmesh.features import FEATURE_INDEX, FEATURE_NAMES
-from talkmesh.meshes import check_vertex_ids, load_examples
-from talkmesh.render import vertex_normals
+from talkmesh.core.errors import InputError
+from talkmesh.core.features import FEATURE_INDEX, FEATURE_NAMES
+from talkmesh.core.geometry import vertex_normals
+from talkmesh.meshik.examples import check_vertex_ids, load_examples
 from talkmesh.studio.layout import Identity, smoothstep
 from talkmesh.studio.rig import Rig, build_rig, fit_plane
 from talkmesh.studio.textures import TEXELS_PER_CM, cavity_texture, eye_texture, tongue_texture, value_noise
@@ -277,7 +277,7 @@ def ict_parts(vertex_count=ICT_VERTEX_COUNT):
 
 
 def read_feature_vertices(folder, neutral, face_area):
-    """The 48 feature vertex ids of a blendshape folder, in :data:`talkmesh.features.FEATURE_NAMES` order.
+    """The 48 feature vertex ids of a blendshape folder, in :data:`talkmesh.core.features.FEATURE_NAMES` order.
 
     From ``feature_vertices.json`` (a list of 48 ids, or ``{"vertices": [...]}`` as the studio writes it) or
     from the 68 iBUG landmarks of ``vertex_indices.json`` (``idx_to_landmark_verts``) by
@@ -301,7 +301,7 @@ def read_feature_vertices(folder, neutral, face_area):
         ids = ids.get("vertices") if isinstance(ids, dict) else ids
         if not isinstance(ids, list) or len(ids) != len(FEATURE_NAMES):
             raise InputError(feature_file, f"does not hold a list of {len(FEATURE_NAMES)} vertex ids",
-                             "give the 48 feature vertex ids in talkmesh.features.FEATURE_NAMES order")
+                             "give the 48 feature vertex ids in talkmesh.core.features.FEATURE_NAMES order")
         return check_vertex_ids(ids, len(neutral), feature_file)
     if landmark_file.is_file():
         landmarks = _read_json(landmark_file)
@@ -312,7 +312,7 @@ def read_feature_vertices(folder, neutral, face_area):
         landmarks = check_vertex_ids(landmarks, len(neutral), landmark_file)
         return features_from_ibug68(landmarks, neutral, face_area)
     raise InputError(folder, "has neither feature_vertices.json nor vertex_indices.json",
-                     "add feature_vertices.json with the 48 feature vertex ids in talkmesh.features order")
+                     "add feature_vertices.json with the 48 feature vertex ids in talkmesh.core.features order")
 
 
 def _read_json(path):

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import Delaunay
 
-from talkmesh.features import FEATURE_NAMES
+from talkmesh.core.features import FEATURE_NAMES
 from talkmesh.studio.layout import Identity, Layout, smoothstep
 
 PARTS = ("skin", "eyeball", "upper_teeth", "lower_teeth", "tongue", "cavity", "inner_lip")
@@ -38,7 +38,7 @@ class Rig:
     textures : list of (h, w, 3) float32
         BGR textures in [0, 1], indexed by part.
     feature_vertices : (48,) int64
-        Vertex ids of the 48 feature points, in :data:`talkmesh.features.FEATURE_NAMES` order.
+        Vertex ids of the 48 feature points, in :data:`talkmesh.core.features.FEATURE_NAMES` order.
     regions : dict of str to (k,) int64
         Vertex ids of ``lips``, ``left_eye``, ``right_eye``, ``mouth`` and ``face``.
     face_plane : (2, 3) float64

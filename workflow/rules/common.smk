@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from talkmesh.config import meshik_settings, validate_config
+from talkmesh.core.settings import meshik_settings, validate_config
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
 
@@ -226,8 +226,8 @@ def report_targets():
 
 
 if config["export"]["blend"] or config["export"]["fbx"]:
-    from talkmesh.blender import INSTALL_HINT, find_blender_python
-    from talkmesh.errors import InputError
+    from talkmesh.export.blender import INSTALL_HINT, find_blender_python
+    from talkmesh.core.errors import InputError
 
     if find_blender_python(config["export"]["blender_python"]) is None:
         raise InputError("config keys export.blend / export.fbx", "need Blender's Python (bpy), which was not found",

@@ -1,9 +1,9 @@
 """Snakemake adapter for the align_corpus and align_utterance rules."""
 from pathlib import Path
 
-from talkmesh.align import align
-from talkmesh.corpus import label_frames, read_info
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.corpus import align
+from talkmesh.corpus.digitize import label_frames, read_info
 
 with to_log(snakemake.log[0]):
     files = snakemake.input.transcript if "transcript" in snakemake.input.keys() else []

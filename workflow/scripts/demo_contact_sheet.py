@@ -2,9 +2,9 @@
 import cv2
 import numpy as np
 
+from talkmesh.core.progress import to_log
 from talkmesh.io.atomic import atomic_path
 from talkmesh.io.video import read_frames
-from talkmesh.progress import to_log
 from talkmesh.studio.film import contact_sheet
 
 with to_log(snakemake.log[0]):

@@ -1,8 +1,8 @@
 """Snakemake adapter for the demo_film_chunk rule."""
 import numba
 
+from talkmesh.core.progress import Progress, to_log
 from talkmesh.io.video import VideoWriter
-from talkmesh.progress import Progress, to_log
 from talkmesh.studio import demo
 from talkmesh.studio.film import Filming
 from talkmesh.studio.performance import FPS, studio_camera

@@ -1,5 +1,5 @@
 """Snakemake adapter for the demo_record_corpus and demo_record_held_out rules."""
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
 from talkmesh.studio import demo
 from talkmesh.studio.performance import studio_camera
 from talkmesh.studio.rig import load_rig

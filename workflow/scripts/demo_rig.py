@@ -1,5 +1,5 @@
 """Snakemake adapter for the demo_rig rule."""
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
 from talkmesh.studio.demo import write_rig
 from talkmesh.studio.real_rig import make_rig
 

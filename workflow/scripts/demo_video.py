@@ -2,8 +2,8 @@
 import tempfile
 from pathlib import Path
 
+from talkmesh.core.progress import to_log
 from talkmesh.io.video import concatenate, mux_audio
-from talkmesh.progress import to_log
 
 with to_log(snakemake.log[0]), tempfile.TemporaryDirectory(dir=Path(snakemake.output[0]).parent) as scratch:
     picture = Path(scratch) / "picture.mp4"

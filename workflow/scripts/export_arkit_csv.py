@@ -1,8 +1,8 @@
 """Snakemake adapter for the export_arkit_csv rule."""
 import numpy as np
 
-from talkmesh.export import write_arkit_csv, write_live_link_csv
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.export.arkit import write_arkit_csv, write_live_link_csv
 
 with to_log(snakemake.log[0]) as log:
     with np.load(snakemake.input[0]) as fitted:

@@ -1,7 +1,7 @@
 """Snakemake adapter for the export_blend and export_fbx rules."""
-from talkmesh.blender import build_blend
-from talkmesh.export import animation_fps
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.export.blender import build_blend
+from talkmesh.export.timeline import animation_fps
 
 with to_log(snakemake.log[0]) as log:
     inputs, params = snakemake.input, snakemake.params

@@ -1,7 +1,8 @@
 """Snakemake adapter for the export_glb rule."""
-from talkmesh.export import animation_fps, export_glb
+from talkmesh.core.progress import to_log
+from talkmesh.export.blendshapes import export_glb
+from talkmesh.export.timeline import animation_fps
 from talkmesh.io.records import write_json
-from talkmesh.progress import to_log
 
 with to_log(snakemake.log[0]):
     inputs, output = snakemake.input, snakemake.output

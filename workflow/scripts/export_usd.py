@@ -1,8 +1,8 @@
 """Snakemake adapter for the export_usd rule."""
-from talkmesh.export import animation_fps
+from talkmesh.core.progress import to_log
+from talkmesh.export.timeline import animation_fps
 from talkmesh.io.ply import read_ply
 from talkmesh.io.usd import list_mesh_frames, write_usd
-from talkmesh.progress import to_log
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

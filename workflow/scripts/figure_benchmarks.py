@@ -1,6 +1,6 @@
 """Snakemake adapter for the figure_benchmarks rule."""
-from talkmesh.figures import plot_benchmarks
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.report.figures import plot_benchmarks
 
 with to_log(snakemake.log[0]) as log:
     totals = plot_benchmarks(snakemake.params.folder, snakemake.output[0])

@@ -1,6 +1,6 @@
 """Snakemake adapter for the figure_clip rule."""
-from talkmesh.figures import plot_mesh_stills, plot_tracking
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.report.figures import plot_mesh_stills, plot_tracking
 
 with to_log(snakemake.log[0]):
     inputs, output = snakemake.input, snakemake.output

@@ -1,6 +1,6 @@
 """Snakemake adapter for the figure_speech rule."""
-from talkmesh.figures import plot_alignment, plot_trajectory
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.report.figures import plot_alignment, plot_trajectory
 
 with to_log(snakemake.log[0]):
     inputs, output = snakemake.input, snakemake.output

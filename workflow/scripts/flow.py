@@ -1,6 +1,6 @@
 """Snakemake adapter for the flow rule."""
-from talkmesh.corpus import flow_chunk
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.corpus.digitize import flow_chunk
 
 with to_log(snakemake.log[0]):
     flow_chunk(snakemake.input.mouth, int(snakemake.wildcards.chunk), snakemake.params.chunks,

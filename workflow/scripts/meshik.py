@@ -1,7 +1,7 @@
 """Snakemake adapter for the meshik and meshik_corpus rules."""
-from talkmesh.animate import animate, load_prepared
+from talkmesh.core.progress import to_log
 from talkmesh.io.records import read_npz, write_npz
-from talkmesh.progress import to_log
+from talkmesh.meshik.animate import animate, load_prepared
 
 with to_log(snakemake.log[0]):
     params = snakemake.params
@@ -10,7 +10,7 @@ with to_log(snakemake.log[0]):
     track = read_npz(snakemake.input.track, "rerun the track rule: snakemake --forcerun track_drive track_speech",
                      keys=("points", "stabilized_points", "image_size"))
     points = track["points"] if moving_head else track["stabilized_points"]
-    # the meshik section's settings for this kind (talkmesh.config.meshik_settings)
+    # the meshik section's settings for this kind (talkmesh.core.settings.meshik_settings)
     weights = animate(load_prepared(snakemake.input.examples), points, snakemake.output.get("meshes"),
                       **params.settings, head_pose=moving_head, field_of_view_deg=params.field_of_view_deg,
                       image_size=track["image_size"], neutral_frame=None if moving_head else 0,

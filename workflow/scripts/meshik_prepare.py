@@ -1,8 +1,8 @@
 """Snakemake adapter for the meshik_prepare rule."""
 from pathlib import Path
 
-from talkmesh.animate import prepare_examples
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.meshik.animate import prepare_examples
 
 with to_log(snakemake.log[0]):
     examples = snakemake.input.examples

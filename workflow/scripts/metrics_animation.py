@@ -4,10 +4,10 @@ from pathlib import Path
 
 import numpy as np
 
-from talkmesh import metrics
+from talkmesh.core.progress import to_log
 from talkmesh.io.ply import read_ply
 from talkmesh.io.records import write_json
-from talkmesh.progress import to_log
+from talkmesh.report import metrics
 
 with to_log(snakemake.log[0]):
     rig = Path(snakemake.input.rig)

@@ -1,11 +1,11 @@
 """Snakemake adapter for the metrics_corpus rule."""
 import numpy as np
 
-from talkmesh import metrics
-from talkmesh.corpus import read_flows
-from talkmesh.io.textgrid import read_textgrid
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.corpus.digitize import read_flows
 from talkmesh.io.records import write_json
+from talkmesh.io.textgrid import read_textgrid
+from talkmesh.report import metrics
 
 with to_log(snakemake.log[0]) as log:
     with np.load(snakemake.input.truth) as data:

@@ -1,7 +1,7 @@
 """Snakemake adapter for the metrics_speech_video rule."""
+from talkmesh.core.progress import to_log
 from talkmesh.io.records import write_json
-from talkmesh.mouth_metrics import measure_utterance
-from talkmesh.progress import to_log
+from talkmesh.report.mouth_metrics import measure_utterance
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

@@ -3,8 +3,8 @@ import json
 
 import numpy as np
 
+from talkmesh.core.progress import to_log
 from talkmesh.io.records import write_json
-from talkmesh.progress import to_log
 
 with to_log(snakemake.log[0]):
     each = [json.loads(open(path).read()) for path in snakemake.input]

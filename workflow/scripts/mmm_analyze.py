@@ -1,6 +1,6 @@
 """Snakemake adapter for the mmm_analyze rule."""
-from talkmesh.progress import to_log
-from talkmesh.speech import analyze_chunk
+from talkmesh.core.progress import to_log
+from talkmesh.mmm.synthesis import analyze_chunk
 
 with to_log(snakemake.log[0]):
     inputs, params = snakemake.input, snakemake.params

@@ -1,6 +1,6 @@
 """Snakemake adapter for the mmm_build rule."""
-from talkmesh.progress import to_log
-from talkmesh.speech import build
+from talkmesh.core.progress import to_log
+from talkmesh.mmm.synthesis import build
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

@@ -1,7 +1,7 @@
 """Snakemake adapter for the mmm_train rule."""
+from talkmesh.core.progress import to_log
 from talkmesh.io.records import write_json
-from talkmesh.progress import to_log
-from talkmesh.speech import train
+from talkmesh.mmm.synthesis import train
 
 with to_log(snakemake.log[0]):
     figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model,

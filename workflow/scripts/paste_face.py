@@ -1,6 +1,6 @@
 """Snakemake adapter for the paste_face rule."""
-from talkmesh.progress import to_log
-from talkmesh.speech import paste_face
+from talkmesh.core.progress import to_log
+from talkmesh.mmm.paste import paste_face
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

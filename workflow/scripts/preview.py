@@ -1,6 +1,6 @@
 """Snakemake adapter for the preview rule."""
-from talkmesh.preview import write_preview
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.report.preview import write_preview
 
 with to_log(snakemake.log[0]):
     inputs, params = snakemake.input, snakemake.params

@@ -1,9 +1,9 @@
 """Snakemake adapter for the speech_meshes rule."""
-from talkmesh.animate import load_prepared, upper_face_examples, write_blended_meshes
-from talkmesh.corpus import read_frame_labels
+from talkmesh.core.progress import to_log
+from talkmesh.corpus.digitize import read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
-from talkmesh.progress import to_log
-from talkmesh.speech import synthesize_weights, with_background_upper_face
+from talkmesh.meshik.animate import load_prepared, upper_face_examples, write_blended_meshes
+from talkmesh.mmm.synthesis import synthesize_weights, with_background_upper_face
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

@@ -1,7 +1,7 @@
 """Snakemake adapter for the speech_train rule."""
+from talkmesh.core.progress import to_log
 from talkmesh.io.records import write_json
-from talkmesh.progress import to_log
-from talkmesh.speech import train_weights
+from talkmesh.mmm.synthesis import train_weights
 
 with to_log(snakemake.log[0]):
     figures = train_weights(snakemake.input.weights, snakemake.input.labels, snakemake.output.model,

@@ -1,6 +1,6 @@
 """Snakemake adapter for the stabilize rule."""
-from talkmesh.corpus import stabilize_corpus
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.corpus.digitize import stabilize_corpus
 
 with to_log(snakemake.log[0]):
     params, output = snakemake.params, snakemake.output

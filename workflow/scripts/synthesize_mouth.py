@@ -1,6 +1,6 @@
 """Snakemake adapter for the synthesize_mouth and synthesize_mouth_viseme_lookup rules."""
-from talkmesh.progress import to_log
-from talkmesh.speech import synthesize_mouth
+from talkmesh.core.progress import to_log
+from talkmesh.mmm.synthesis import synthesize_mouth
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

@@ -1,6 +1,6 @@
 """Snakemake adapter for the track_drive and track_corpus rules."""
-from talkmesh.animate import track_video
-from talkmesh.progress import to_log
+from talkmesh.core.progress import to_log
+from talkmesh.tracking.clips import track_video
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

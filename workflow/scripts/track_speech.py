@@ -1,7 +1,7 @@
 """Snakemake adapter for the track_speech rule."""
-from talkmesh.animate import track_synthesized
-from talkmesh.progress import to_log
-from talkmesh.speech import pasted_frames
+from talkmesh.core.progress import to_log
+from talkmesh.mmm.paste import pasted_frames
+from talkmesh.tracking.clips import track_synthesized
 
 with to_log(snakemake.log[0]):
     inputs = snakemake.input

@@ -1,0 +1,2 @@
+"""What every stage shares: the user-error type, progress logging, the workflow settings, the 48 feature points,
+and shared geometry."""

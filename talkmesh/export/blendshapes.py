@@ -1,0 +1,240 @@
+"""What animators take away: blendshape curves fitted to the MeshIK meshes, ARKit CSV, and the lip-sync timeline.
+
+- :func:`fit_blend_weights` explains each frame's mesh as the neutral plus a bounded blend of the example
+  offsets (bounded least squares), which is what a ``.glb`` morph animation and an ARKit curve file carry;
+  the fit error says how much of the MeshIK mesh such a rig can reproduce.
+- :func:`write_arkit_csv` writes those curves with one column per ARKit-named example (53 for the ICT Face
+  Model) and :func:`write_live_link_csv` as the fixed 52-shape take of Epic's Live Link Face app, which Unreal's
+  LiveLinkFaceImporter, Blender add-ons and Unity importers read; both in the app's CSV layout.
+- :func:`write_timeline` writes the words, ARPAbet phones and the 15 Oculus/Meta visemes of an alignment.
+
+Mesh files are written by :mod:`talkmesh.io.usd` and :mod:`talkmesh.io.gltf`; :func:`export_glb` ties the
+fit to the ``.glb`` writer for the workflow.
+"""
+import dataclasses
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+
+from talkmesh.core.errors import InputError
+from talkmesh.core.progress import Progress
+from talkmesh.io.gltf import write_glb
+from talkmesh.io.records import write_npz
+from talkmesh.io.usd import count_frames, iterate_mesh_frames
+
+# --------------------------------------------------------------------------------------------------------------
+# Blendshape weights
+
+
+@dataclasses.dataclass(frozen=True)
+class BlendshapeBasis:
+    """A neutral mesh and the offsets of the example expressions from it.
+
+    Attributes
+    ----------
+    neutral : (n, 3) float64
+    offsets : (k, n, 3) float64
+        Example minus neutral, one per expression.
+    names : tuple of k str
+        The expressions' names (``jawOpen``, ``eyeBlink_L``, ...).
+    faces : (m, 3) int64
+    """
+
+    neutral: np.ndarray
+    offsets: np.ndarray
+    names: tuple
+    faces: np.ndarray
+
+
+def blendshape_basis(names, vertices, faces, reference):
+    """Split an example set into its neutral and the offsets of the other examples.
+
+    Parameters
+    ----------
+    names : sequence of k + 1 str
+    vertices : (k + 1, n, 3) float
+    faces : (m, 3) int
+    reference : int
+        Index of the neutral example.
+
+    Returns
+    -------
+    BlendshapeBasis
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    reference = int(reference)
+    keep = [index for index in range(len(vertices)) if index != reference]
+    return BlendshapeBasis(neutral=vertices[reference], offsets=vertices[keep] - vertices[reference],
+                           names=tuple(str(names[index]) for index in keep), faces=np.asarray(faces, dtype=np.int64))
+
+
+def load_blendshape_basis(path):
+    """The basis of a prepared example set (``results/meshik/examples.npz``: names, vertices, faces, reference)."""
+    try:
+        with np.load(path) as archive:
+            return blendshape_basis(archive["names"], archive["vertices"], archive["faces"], archive["reference"])
+    except (OSError, KeyError, ValueError) as error:
+        raise InputError(path, f"is not a prepared example set ({error})", "rerun the meshik_prepare rule") from None
+
+
+FIT_ERROR_DTYPE = np.dtype([("max", np.float64), ("mean", np.float64)])
+_FIT_CHUNK = 64
+
+
+def fit_blend_weights(meshes, neutral, offsets, bounds=(0.0, 1.0)):
+    """Blendshape weights that best reproduce each frame's mesh, by bounded least squares.
+
+    Frame ``t`` is fitted as ``neutral + sum_j weights[t, j] * offsets[j]`` minimizing the sum of squared vertex
+    errors with ``bounds[0] <= weights <= bounds[1]``. The ``(3n, k)`` offsets matrix is factored once,
+    ``A = Q R``, so each frame is a ``(k, k)`` problem ``min |R w - Q^T b|`` (the same minimizer), solved by an
+    active-set iteration warm-started from the previous frame, with scipy's BVLS
+    (``scipy.optimize.lsq_linear``) when that does not settle.
+
+    Parameters
+    ----------
+    meshes : (T, n, 3) float, iterable of (n, 3) float, or a folder of ``{frame:06d}.ply``
+        The frames to fit, streamed one at a time.
+    neutral : (n, 3) float
+    offsets : (k, n, 3) float
+        Example minus neutral.
+    bounds : (float, float) or ((k,), (k,))
+        Lower and upper weight bounds; ``(0, 1)`` is the blendshape convention, ``(-inf, inf)`` unbounded.
+
+    Returns
+    -------
+    weights : (T, k) float64
+    fit_error : (T,) structured array of FIT_ERROR_DTYPE
+        Per frame, ``fit_error["max"]`` the largest and ``fit_error["mean"]`` the mean distance between a vertex
+        and its fitted position, in the meshes' units (centimetres for the rig).
+
+    Raises
+    ------
+    InputError
+        When a frame's vertex count differs from the neutral's, or it holds NaN (the frame is named).
+    """
+    neutral = np.asarray(neutral, dtype=np.float64)
+    offsets = np.asarray(offsets, dtype=np.float64)
+    vertex_count, shape_count = len(neutral), len(offsets)
+    if offsets.ndim != 3 or offsets.shape[1:] != neutral.shape:
+        raise ValueError(f"offsets must be (k, {vertex_count}, 3), got {offsets.shape}")
+    lower, upper = (np.broadcast_to(np.asarray(bound, dtype=np.float64), (shape_count,)) for bound in bounds)
+    if (lower > upper).any():
+        raise ValueError(f"bounds {bounds} have a lower bound above the upper one")
+    basis = offsets.reshape(shape_count, -1).T                      # (3n, k)
+    q, r = np.linalg.qr(basis)                                      # reduced: q (3n, k), r (k, k)
+    weights, errors = [], []
+    previous = np.clip(np.zeros(shape_count), lower, upper)
+    progress = Progress("blendshape fit", count_frames(meshes))
+    chunk = []
+    frames = iterate_mesh_frames(meshes)
+    while True:
+        # Frames go through the big products a chunk at a time: one matrix product per chunk instead of one
+        # matrix-vector product per frame, which threaded BLAS makes slow on a busy machine.
+        for where, vertices in frames:
+            if vertices.shape != neutral.shape:
+                raise InputError(where, f"has {len(vertices)} vertices, the example meshes have {vertex_count}",
+                                 "fit the meshes against the example set they were solved with")
+            chunk.append((vertices - neutral).ravel())
+            if len(chunk) == _FIT_CHUNK:
+                break
+        if not chunk:
+            break
+        targets = np.array(chunk).T                                 # (3n, c)
+        projected = q.T @ targets                                   # (k, c)
+        solutions = np.empty_like(projected)
+        for column in range(projected.shape[1]):
+            solution = _solve_bounded(r, projected[:, column], lower, upper, previous)
+            if solution is None:
+                solution = scipy.optimize.lsq_linear(r, projected[:, column], bounds=(lower, upper), method="bvls").x
+            solutions[:, column] = previous = solution
+        distance = np.linalg.norm((basis @ solutions - targets).T.reshape(len(chunk), vertex_count, 3), axis=2)
+        weights.extend(solutions.T)
+        errors.extend(zip(distance.max(axis=1), distance.mean(axis=1)))
+        progress.update(len(chunk))
+        chunk = []
+    progress.close()
+    return np.array(weights).reshape(-1, shape_count), np.array(errors, dtype=FIT_ERROR_DTYPE)
+
+
+def _solve_bounded(r, c, lower, upper, start, max_iterations=25):
+    """Minimize ``|r w - c|`` over ``lower <= w <= upper`` by a primal-dual active-set iteration, or return None.
+
+    Consecutive frames of an animation mostly share which weights sit at a bound, so starting from the previous
+    frame's weights the guess of the bound set (weights whose coordinate-Newton step leaves the box) is usually
+    right after one or two small solves. The problem is convex, so a point meeting the optimality (KKT) conditions
+    is the optimum; when the iteration cycles or runs long it gives up and the caller uses scipy's BVLS.
+    """
+    curvature = np.maximum(np.einsum("ij,ij->j", r, r), 1e-300)   # diag(r^T r)
+    tolerance = 1e-9 * (np.abs(r.T @ c).max() + 1e-300)
+    weights = np.clip(start, lower, upper)
+    seen = set()
+    for _ in range(max_iterations):
+        gradient = r.T @ (r @ weights - c)
+        trial = weights - gradient / curvature
+        at_lower, at_upper = trial <= lower, trial >= upper
+        key = (at_lower.tobytes(), at_upper.tobytes())
+        if key in seen:
+            return None
+        seen.add(key)
+        fixed, free = at_lower | at_upper, ~(at_lower | at_upper)
+        weights = np.where(at_lower, lower, np.where(at_upper, upper, 0.0))
+        if free.any():
+            weights[free] = np.linalg.lstsq(r[:, free], c - r[:, fixed] @ weights[fixed], rcond=None)[0]
+        gradient = r.T @ (r @ weights - c)
+        feasible = (weights[free] >= lower[free]).all() and (weights[free] <= upper[free]).all()
+        if feasible and not (gradient[at_lower] < -tolerance).any() and not (gradient[at_upper] > tolerance).any():
+            return weights
+    return None
+
+
+def summarize_fit_error(fit_error):
+    """Flat figures of a fit for ``results/metrics``: the largest and the mean vertex distance over all frames.
+
+    Returns
+    -------
+    dict
+        ``fit_error_max`` (largest vertex distance in any frame) and ``fit_error_mean`` (mean vertex distance over
+        frames and vertices), both in the meshes' units.
+    """
+    return {"fit_error_max": float(fit_error["max"].max()), "fit_error_mean": float(fit_error["mean"].mean())}
+
+
+def export_glb(glb_path, meshes, examples_path, fps, weights_path=None, interpolation="LINEAR", bounds=(0.0, 1.0)):
+    """Fit blendshape weights to an animation and write them as a ``.glb`` morph animation.
+
+    Parameters
+    ----------
+    glb_path : str or Path
+    meshes : str, Path or (T, n, 3) float
+        The animation (a folder of ``{frame:06d}.ply``).
+    examples_path : str or Path
+        The prepared example set (``results/meshik/examples.npz``).
+    fps : float
+    weights_path : str or Path, optional
+        Also save ``weights (T, k)``, ``names (k,)``, ``fit_error_max (T,)``, ``fit_error_mean (T,)`` and ``fps``
+        as an npz, for :func:`write_arkit_csv` and the Blender check.
+
+    Returns
+    -------
+    dict
+        :func:`summarize_fit_error` figures and ``frame_count``.
+    """
+    basis = load_blendshape_basis(examples_path)
+    weights, fit_error = fit_blend_weights(meshes, basis.neutral, basis.offsets, bounds=bounds)
+    write_glb(glb_path, basis.neutral, basis.faces, basis.offsets, basis.names, weights, fps,
+              interpolation=interpolation)
+    if weights_path is not None:
+        write_npz(weights_path, {"weights": weights, "names": np.array(basis.names), "fps": np.float64(fps),
+                                 "fit_error_max": fit_error["max"], "fit_error_mean": fit_error["mean"]})
+    return {**summarize_fit_error(fit_error), "frame_count": len(weights)}
+
+
+# --------------------------------------------------------------------------------------------------------------
+# ARKit curves
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Phoneme and viseme timeline
+
+

@@ -1,0 +1,106 @@
+"""Phone labels of video frames: phoneme classes, segments and durations, utterances and the corpus split.
+"""
+import logging
+
+import numpy as np
+
+log = logging.getLogger("talkmesh")
+
+
+SILENCE = "SIL"
+
+
+PHONEME_CLASSES = {
+    "bilabial": ("P", "B", "M"),
+    "labiodental": ("F", "V"),
+    "dental": ("TH", "DH"),
+    "alveolar": ("T", "D", "N", "S", "Z", "L"),
+    "postalveolar": ("SH", "ZH", "CH", "JH", "R"),
+    "velar": ("K", "G", "NG", "HH"),
+    "glide": ("W", "Y"),
+    "rounded_vowel": ("UW", "UH", "OW", "AO", "OY", "AW", "ER"),
+    "open_vowel": ("AA", "AE", "AH", "AY", "EH"),
+    "spread_vowel": ("IY", "IH", "EY"),
+    "silence": (SILENCE,),
+}
+
+
+PHONE_CLASS = {phone: name for name, phones in PHONEME_CLASSES.items() for phone in phones}
+
+
+def phone_class(phone):
+    """The class of an ARPAbet phone (stress digits ignored); ``None`` for an unknown label."""
+    return PHONE_CLASS.get(str(phone).rstrip("012").upper())
+
+
+def segments(labels):
+    """Runs of one label in a per-frame label sequence.
+
+    Parameters
+    ----------
+    labels : (T,) str
+
+    Returns
+    -------
+    list of (label, start, stop)
+        Half-open frame ranges in order, covering every frame.
+    """
+    labels = list(labels)
+    runs, start = [], 0
+    for index in range(1, len(labels) + 1):
+        if index == len(labels) or labels[index] != labels[start]:
+            runs.append((labels[start], start, index))
+            start = index
+    return runs
+
+
+def durations(labels):
+    """(T,) int64: the length in frames of the phone each frame belongs to."""
+    out = np.zeros(len(labels), np.int64)
+    for _, start, stop in segments(labels):
+        out[start:stop] = stop - start
+    return out
+
+
+def utterance_ranges(labels, min_silence_frames=10):
+    """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
+
+    Each utterance keeps half of the silence on either side (the mouth closing and opening).
+
+    Returns
+    -------
+    list of (start, stop)
+        Half-open frame ranges covering the corpus, in order.
+    """
+    labels = np.asarray(labels)
+    cuts = [0]
+    for label, start, stop in segments(labels):
+        if label == SILENCE and stop - start >= min_silence_frames and 0 < start and stop < len(labels):
+            cuts.append((start + stop) // 2)
+    cuts.append(len(labels))
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def corpus_split(labels):
+    """Split the corpus's sentences: of every five, three build the model, one tunes the trajectory
+    settings and one is a test set nothing is fitted to (the first three go one to each).
+
+    Returns
+    -------
+    masks : dict of str to (T,) bool
+        ``train``, ``tune`` and ``test`` frame masks.
+    sets : dict of str to list of (start, stop)
+        The sentences' frame ranges in each set.
+    """
+    ranges = utterance_ranges(labels)
+    sets = {"train": [], "tune": [], "test": []}
+    roles = ("train", "tune", "test", "train", "train")  # any three sentences give each set one
+    for number, span in enumerate(ranges):
+        sets[roles[number % 5]].append(span)
+    masks = {}
+    for name, spans in sets.items():
+        mask = np.zeros(len(labels), bool)
+        for start, stop in spans:
+            mask[start:stop] = True
+        masks[name] = mask
+    return masks, sets

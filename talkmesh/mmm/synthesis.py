@@ -1,0 +1,255 @@
+"""The speech path end to end: build the MMM from the corpus, analyze it, learn the phoneme trajectories,
+and synthesize the mouth video of new speech. Each function is one workflow rule's work."""
+import dataclasses
+
+import numpy as np
+
+from talkmesh.core.errors import InputError
+from talkmesh.corpus.digitize import read_frame_labels
+from talkmesh.io.records import read_npz, write_npz
+from talkmesh.io.video import VideoReader, VideoWriter
+from talkmesh.mmm import analysis, morphable, phones, trajectory, warp
+from talkmesh.mmm.paste import background_frames
+
+
+def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
+    """Prototypes and PCA from the corpus's training sentences (three of every five; see corpus_split)."""
+    masks, _ = phones.corpus_split(read_frame_labels(labels_path))
+    with np.load(motion_path) as motion:
+        box = motion["mouth_box"]
+    model = morphable.build_model(mouth_path, list(flow_paths), n_prototypes=n_prototypes, train_frames=masks["train"],
+                            mouth_box=box)
+    model.save(out_path)
+
+
+def analyze_chunk(model_path, mouth_path, flow_paths, chunk, chunks, out_path, prior=1.0, iterations=2):
+    """The shape and texture parameters of one chunk of corpus frames, and how well they reproduce them."""
+    model = morphable.load_model(model_path)
+    count = VideoReader(mouth_path).frame_count
+    start, stop = count * chunk // chunks, count * (chunk + 1) // chunks
+    result = analysis.analyze_frames(model, mouth_path, list(flow_paths), start, stop, prior=prior, iterations=iterations)
+    write_npz(out_path, {"frames": result.frames, "parameters": result.parameters, "psnr_db": result.psnr_db})
+
+
+def read_analysis(chunk_paths):
+    """All corpus frames' parameters (T, d) and PSNR (T,), in frame order."""
+    parts = [read_npz(path, "rerun the mmm_analyze rule: snakemake --forcerun mmm_analyze") for path in chunk_paths]
+    order = np.argsort(np.concatenate([part["frames"] for part in parts]))
+    parameters = np.concatenate([part["parameters"] for part in parts])[order]
+    psnr = np.concatenate([part["psnr_db"] for part in parts])[order]
+    return parameters, psnr
+
+
+TRAJECTORY_DEFAULTS = {"order": 2, "core_fraction": 0.34, "prior_frames": 5.0, "closure_weight": 3.0,
+                       "per_dimension_smoothness": True, "train_variances": True, "iterations": 100,
+                       "variance_pull": 0.01, "means_pull": 3.0}
+"""The ``mmm.trajectory`` settings of config.yaml, as `train` takes them."""
+
+
+def train(analysis_paths, labels_path, out_path, settings=None):
+    """Phoneme models from the training sentences, trained on the tuning ones; measured on the test ones.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        The ``mmm.trajectory`` settings (`TRAJECTORY_DEFAULTS` fills what is missing): smoothness ``order``,
+        the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
+        in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
+        ``train_variances``, L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
+        phone targets are refitted through the trained smoother on the training sentences
+        (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames), then ``lam`` and the variances are
+        trained again for them (see `talkmesh.mmm.trajectory`).
+
+    Returns
+    -------
+    dict
+        Flat figures for the mmm metrics: analysis PSNR on test frames, trajectory error before and after
+        training, the trained smoothness.
+    """
+    labels = read_frame_labels(labels_path)
+    parameters, psnr = read_analysis(analysis_paths)
+    masks, _ = phones.corpus_split(labels)
+    trained, figures = train_trajectories(parameters, labels, settings)
+    write_npz(out_path, trained.to_arrays())
+    return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
+            "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
+
+
+def train_trajectories(parameters, labels, settings=None, shared_scale=False):
+    """The trained phoneme models of a corpus's per-frame parameters (the MMM's, or MeshIK's example weights).
+
+    Parameters
+    ----------
+    parameters : (T, d) float64
+        One row per corpus frame.
+    labels : (T,) str
+        The frame phones.
+    settings : dict, optional
+        As for :func:`train`.
+    shared_scale : bool
+        Measure the trajectory error of all dimensions in one unit (the RMS of their standard deviations)
+        instead of each in its own: for commensurable parameters such as example weights, some of which the
+        corpus barely moves.
+
+    Returns
+    -------
+    (trajectory.PhonemeModels, dict)
+        The trained models, and figures: the test sentences' trajectory error before and after training
+        (normalized RMS), the trained smoothness's median, the test frame count.
+    """
+    settings = {**TRAJECTORY_DEFAULTS, **(settings or {})}
+    masks, sets = phones.corpus_split(labels)
+    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
+                                           order=settings["order"], core_fraction=settings["core_fraction"],
+                                           prior_frames=settings["prior_frames"])
+    models = dataclasses.replace(models, closure_weight=float(settings["closure_weight"]))
+    if shared_scale:
+        models = dataclasses.replace(models, scale=np.full(models.dimensions, np.sqrt(np.mean(models.scale ** 2))))
+
+    def pairs(spans):
+        return [(labels[a:b], parameters[a:b]) for a, b in spans]
+
+    def fit(start):
+        return trajectory.train(start, pairs(sets["tune"]), validation=pairs(sets["test"]),
+                                iterations=settings["iterations"], variance_pull=settings["variance_pull"],
+                                train_variances=settings["train_variances"],
+                                per_dimension=settings["per_dimension_smoothness"])
+
+    untrained = models  # the sample means at the starting smoothness, for the figures
+    trained, report = fit(models)
+    if settings["means_pull"] is not None:
+        # targets through the smoother, fitted on the sentences the sample means came from; then the smoothness
+        # and variances again, from their sample values, for the new targets
+        refit = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"]))
+        models = dataclasses.replace(models, means=refit.means, sample_means=refit.sample_means)
+        trained, report = fit(models)
+    count = sum(b - a for a, b in sets["test"]) * models.dimensions
+    figures = {"trained_smoothness_median": report["smoothness_median"], "test_frames": int(masks["test"].sum())}
+    for name, candidate in (("untrained", untrained), ("trained", trained)):
+        loss = trajectory.trajectory_loss(candidate, pairs(sets["test"]), with_gradient=False)[0]
+        figures[f"trajectory_test_nrmse_{name}"] = float(np.sqrt(loss / count))
+    return trained, figures
+
+
+SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
+
+
+def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, parameters_path=None,
+                     method="trajectory"):
+    """The mouth video of an utterance from its frame phones: trajectory, then MMM synthesis (lossless).
+
+    Parameters
+    ----------
+    method : {"trajectory", "viseme_lookup"}
+        The trained trajectory model, or the baseline: each phone's nearest prototype, held (no trajectory).
+    parameters_path : str or Path, optional
+        Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
+
+    Returns
+    -------
+    (T, Ks + Kt) float64
+
+    Raises
+    ------
+    InputError
+        If the utterance has no frames.
+    """
+    if method not in SYNTHESIS_METHODS:
+        raise ValueError(f"unknown synthesis method {method!r}; use one of {SYNTHESIS_METHODS}")
+    labels = utterance_labels(labels_path)
+    model = morphable.load_model(morphable_path)
+    arrays = read_npz(phonemes_path, "rerun the mmm_train rule: snakemake --forcerun mmm_train")
+    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
+    if method == "trajectory":
+        parameters = trajectory.synthesize_trajectory(phonemes, labels)
+    else:
+        parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)
+    with VideoWriter(out_path, fps, model.size, lossless=True) as writer:
+        for image in warp.synthesize_sequence(model, parameters, task=f"mmm synthesis ({method})"):
+            writer.write(morphable.to_uint8_image(image))
+    if parameters_path is not None:
+        write_npz(parameters_path, {"parameters": parameters, "method": np.array(method)})
+    return parameters
+
+
+def utterance_labels(labels_path):
+    """An utterance's frame phones (T,) str; an utterance shorter than a frame is an input error."""
+    labels = read_frame_labels(labels_path)
+    if len(labels) == 0:
+        raise InputError(labels_path, "has zero length: the utterance gives no video frame to animate",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    return labels
+
+
+def train_weights(weights_path, labels_path, out_path, settings=None):
+    """Phoneme models over MeshIK's example weights: the trajectory model of :func:`train`, trained on the
+    corpus video's own animation (its frames tracked and solved like a drive video's) instead of its MMM
+    parameters, so that speech can be animated without passing through a synthesized video.
+
+    Parameters
+    ----------
+    weights_path : str or Path
+        npz with ``weights (T, k)``: the example weights of every corpus frame.
+    labels_path : str or Path
+        The corpus frame phones (T rows).
+    settings : dict, optional
+        As for :func:`train` (the ``mmm.trajectory`` settings).
+
+    Returns
+    -------
+    dict
+        The trajectory figures of :func:`train_trajectories`.
+    """
+    weights = read_npz(weights_path, "rerun the corpus animation: snakemake --forcerun meshik_corpus",
+                       keys=("weights",))["weights"].astype(np.float64)
+    labels = read_frame_labels(labels_path)
+    if len(weights) != len(labels):
+        raise InputError(weights_path, f"has {len(weights)} frames, the corpus phones {len(labels)} "
+                                       f"({labels_path})",
+                         "rerun the corpus animation: snakemake --forcerun track_corpus")
+    trained, figures = train_trajectories(weights, labels, settings, shared_scale=True)
+    write_npz(out_path, trained.to_arrays())
+    return figures
+
+
+def synthesize_weights(phonemes_path, labels_path, example_count):
+    """An utterance's example weights from its frame phones, by the trajectory model of :func:`train_weights`.
+
+    Returns
+    -------
+    (T, example_count) float64
+    """
+    labels = utterance_labels(labels_path)
+    arrays = read_npz(phonemes_path, "rerun the speech_train rule: snakemake --forcerun speech_train")
+    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
+    if phonemes.dimensions != example_count:
+        raise InputError(phonemes_path, f"models {phonemes.dimensions} example weights, the examples are "
+                                        f"{example_count}", "rerun it: snakemake --forcerun meshik_corpus")
+    return trajectory.synthesize_trajectory(phonemes, labels)
+
+
+def with_background_upper_face(weights, upper_face, corpus_weights, corpus_labels):
+    """Speech's example weights with the eyes and brows of the corpus frames behind the face video.
+
+    The phones say nothing about blinks: the upper-face examples take the weights the corpus animation gave the
+    frames :func:`background_frames` picks, so the meshes blink where the synthesized face video does.
+
+    Parameters
+    ----------
+    weights : (T, k) float64
+        Synthesized from the phones (:func:`synthesize_weights`).
+    upper_face : (k,) bool
+        From :func:`talkmesh.meshik.animate.upper_face_examples`.
+    corpus_weights : (Tc, k) float64
+    corpus_labels : (Tc,) str
+
+    Returns
+    -------
+    (T, k) float64
+    """
+    weights = np.array(weights, dtype=np.float64)
+    picks = background_frames(corpus_labels, len(weights))
+    weights[:, upper_face] = np.asarray(corpus_weights, dtype=np.float64)[picks][:, upper_face]
+    return weights
+
+

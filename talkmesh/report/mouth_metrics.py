@@ -1,0 +1,366 @@
+"""Synthesized mouth videos measured against the demo's true renders (``DESIGN.md`` "Measures", mmm row).
+
+Only metric rules and benchmarks call these; no stage reads the truth to do its job.
+
+A held-out sentence's true render moves its head differently from the corpus head the mouth is pasted on, so
+the comparison is made in the corpus's stabilized frame: the render's first frame is registered once onto the
+corpus's first stabilized frame (ECC homography on the face outside the mouth box, started from the feature
+points), and every frame is brought in by its true homography composed with that; the true feature points go
+the same way. The synthesized side is the mouth crop the workflow wrote and the MMM shape parameters it was
+rendered from: the lip points of the corpus reference frame, carried by the synthetic flow ``C^s``, are where
+the synthesized lips are.
+
+Measures per sentence, for any number of synthesized versions (the trained trajectory model, the viseme-lookup
+baseline):
+
+- ``mouth_psnr_db``, ``mouth_ssim``: in the mouth mask, mean over frames;
+- ``lip_landmark_error_percent``: mean distance of the 20 lip points (outer and inner contour), as % of the
+  reference mouth width (corner to corner);
+- ``closures_closed_fraction``: of the true /p b m/ segments in which the true lips close, the fraction in
+  which the synthesized lips close too (inner-lip gap at most `CLOSED_GAP_FRACTION` of the mouth width in
+  some frame of the segment);
+- ``lag_frames``: the shift of the synthesized mouth opening (inner-lip gap) that best correlates with the true
+  one, positive when the synthesized mouth is late.
+"""
+import cv2
+import numpy as np
+
+from talkmesh.core.features import INNER_LIP, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, OUTER_LIP
+from talkmesh.corpus import face_regions, stabilize
+from talkmesh.corpus import homography as homography_fit
+from talkmesh.io.video import VideoReader
+from talkmesh.mmm import morphable
+from talkmesh.mmm import warp as mmm
+
+LIP_POINTS = OUTER_LIP + INNER_LIP
+INNER_UPPER = (31, 32, 33)
+INNER_LOWER = (35, 36, 37)
+OUTER_UPPER_MIDDLE, OUTER_LOWER_MIDDLE = 21, 27
+CLOSED_GAP_FRACTION = 0.025
+"""Lips count as closed when the inner-lip gap is at most this fraction of the mouth width (1.5 px at the
+demo's 320x240; the corpus flows carry the true closures' gaps to under 0.8 px in nine of ten)."""
+BILABIALS = ("P", "B", "M")
+MAX_LAG_FRAMES = 5
+
+
+def to_analysis_pixels(points, from_size, to_size):
+    """Points of a ``from_size`` image in a ``to_size`` image (pixel centres as `cv2.resize` maps them). (..., 2)"""
+    points = np.asarray(points, np.float64)
+    scale = np.array(to_size, np.float64) / np.array(from_size, np.float64)
+    return (points + 0.5) * scale - 0.5
+
+
+def _apply_inverse(homography, points):
+    """``H^-1 p`` of (n, 2) points."""
+    mapped = np.c_[points, np.ones(len(points))] @ np.linalg.inv(homography).T
+    return mapped[:, :2] / mapped[:, 2:]
+
+
+def register_first_frame(template, frame, face_mask, start):
+    """Homography ``W`` with ``frame(W p) ≈ template(p)`` on the face mask (ECC), started from ``start``.
+
+    Parameters
+    ----------
+    template, frame : (H, W, 3) uint8
+        The corpus's first stabilized frame and a render's first frame, at the analysis size.
+    face_mask : (H, W) bool
+    start : (3, 3) float
+
+    Returns
+    -------
+    (3, 3) float64
+    """
+    grey = [cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float32) for image in (template, frame)]
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-6)
+    _, warp = cv2.findTransformECC(grey[0], grey[1], np.asarray(start, np.float32), cv2.MOTION_HOMOGRAPHY,
+                                   criteria, face_mask.astype(np.uint8), 3)
+    return warp.astype(np.float64) / warp[2, 2]
+
+
+def true_render_in_crop(truth, video_path, template, face_mask, box, reference_points):
+    """The true render of a held-out sentence in the corpus's stabilized frame: mouth crops and feature points.
+
+    Parameters
+    ----------
+    truth : mapping
+        The sentence's truth npz: ``homography (T, 3, 3)``, ``points (T, 48, 2)``, ``image_size (2,)``.
+    video_path : str or Path
+        Its true render.
+    template : (H, W, 3) uint8
+        The corpus's first stabilized frame (analysis size).
+    face_mask : (H, W) bool
+        The stabilize stage's head mask; the mouth box is left out of the registration.
+    box : (4,) int
+        The mouth box ``x0, y0, x1, y1``.
+    reference_points : (48, 2) float
+        The feature points of the corpus's first frame, in analysis pixels.
+
+    Returns
+    -------
+    crops : (T, h, w, 3) float32
+        BGR in [0, 1].
+    points : (T, 48, 2) float64
+        The true points in crop pixels.
+    """
+    size = (template.shape[1], template.shape[0])
+    full = tuple(int(v) for v in truth["image_size"])
+    homographies = homography_fit.scale_homographies(truth["homography"], full, size)
+    frames = [cv2.resize(frame, size, interpolation=cv2.INTER_AREA) for _, _, frame in VideoReader(video_path)]
+    true_points = to_analysis_pixels(truth["points"], full, size)
+    start, _ = cv2.findHomography(np.asarray(reference_points, np.float64), true_points[0], 0)
+    mask = np.asarray(face_mask, bool).copy()
+    x0, y0, x1, y1 = (int(v) for v in box)
+    mask[y0:y1, x0:x1] = False
+    align = register_first_frame(template, frames[0], mask, start)
+    count = min(len(frames), len(true_points))
+    crops = np.empty((count, y1 - y0, x1 - x0, 3), np.float32)
+    points = np.empty((count, true_points.shape[1], 2))
+    for index in range(count):
+        homography = homographies[index] @ align
+        still = stabilize.stabilize_frame(frames[index], homography)
+        crops[index] = morphable.to_float_image(np.ascontiguousarray(face_regions.crop_box(still, box)))
+        points[index] = _apply_inverse(homography, true_points[index]) - [x0, y0]
+    return crops, points
+
+
+def carried_lip_points(model, alpha, reference_points):
+    """Where the synthesized flow puts the reference frame's lip points: ``p + C^s(q)``.
+
+    ``q`` is ``p`` itself, except for the inner-lip points of the upper and lower lip, whose flow is sampled
+    halfway into their own lip (towards the outer contour's middle point): in the closed reference mouth the
+    two inner contours lie within a pixel of each other, so sampled on the contour both would follow the same
+    (blended) motion and never part.
+
+    Parameters
+    ----------
+    model : MorphableModel
+    alpha : (T, Ks) float
+        Shape coordinates per frame.
+    reference_points : (48, 2) float
+        Feature points of the reference frame, in crop pixels.
+
+    Returns
+    -------
+    (T, 48, 2) float64
+        Only the lip points (`LIP_POINTS`) are carried; the others stay where they are.
+    """
+    reference = np.asarray(reference_points, np.float64)
+    samples = reference.copy()
+    upper = 0.5 * (reference[OUTER_UPPER_MIDDLE] - reference[INNER_LIP_UPPER_MIDDLE])
+    lower = 0.5 * (reference[OUTER_LOWER_MIDDLE] - reference[INNER_LIP_LOWER_MIDDLE])
+    samples[list(INNER_UPPER)] += upper
+    samples[list(INNER_LOWER)] += lower
+    lips = list(LIP_POINTS)
+    map_x = samples[lips, 0].astype(np.float32)[:, None]
+    map_y = samples[lips, 1].astype(np.float32)[:, None]
+    out = np.repeat(reference[None], len(alpha), axis=0)
+    for frame, coordinates in enumerate(np.asarray(alpha)):
+        field = mmm.synthetic_flow(model, coordinates)
+        moved = [cv2.remap(np.ascontiguousarray(field[..., c]), map_x, map_y, cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_REPLICATE)[:, 0] for c in range(2)]
+        out[frame, lips] = reference[lips] + np.stack(moved, axis=1)
+    return out
+
+
+def ssim(image, truth, mask):
+    """Mean SSIM (grey, 7x7 Gaussian windows, sigma 1.5) of a float image against the truth over a mask."""
+    a = cv2.cvtColor(np.float32(image), cv2.COLOR_BGR2GRAY).astype(np.float64)
+    b = cv2.cvtColor(np.float32(truth), cv2.COLOR_BGR2GRAY).astype(np.float64)
+    c1, c2 = 0.01 ** 2, 0.03 ** 2
+
+    def blur(x):
+        return cv2.GaussianBlur(x, (7, 7), 1.5)
+
+    mu_a, mu_b = blur(a), blur(b)
+    var_a, var_b, cov = blur(a * a) - mu_a ** 2, blur(b * b) - mu_b ** 2, blur(a * b) - mu_a * mu_b
+    value = ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
+    return float(value[np.asarray(mask, bool)].mean())
+
+
+def inner_gap_px(points):
+    """(T,) the mouth opening: lower minus upper inner-lip middle point, vertically, in pixels."""
+    points = np.asarray(points)
+    return points[:, INNER_LIP_LOWER_MIDDLE, 1] - points[:, INNER_LIP_UPPER_MIDDLE, 1]
+
+
+def mouth_width_px(points):
+    """Corner-to-corner width of the outer lip contour of one set of (48, 2) points."""
+    return float(np.linalg.norm(points[MOUTH_CORNERS[0]] - points[MOUTH_CORNERS[1]]))
+
+
+def closure_segments(frame_phones):
+    """Half-open frame ranges ``(start, stop)`` of the /p b m/ phones of a per-frame phone sequence."""
+    labels = [str(label).rstrip("012").upper() for label in frame_phones]
+    runs, start = [], 0
+    for index in range(1, len(labels) + 1):
+        if index == len(labels) or labels[index] != labels[start]:
+            if labels[start] in BILABIALS:
+                runs.append((start, index))
+            start = index
+    return runs
+
+
+def closures_closed(gap, true_gap, frame_phones, threshold_px):
+    """Of the /p b m/ segments where the true lips close, how many the synthesized lips close in.
+
+    A segment is widened by a frame on either side (a closure shorter than a frame falls between frames).
+
+    Returns
+    -------
+    closed : int
+    closures : int
+        Segments whose true gap reaches ``threshold_px`` or below.
+    """
+    closed = closures = 0
+    for start, stop in closure_segments(frame_phones):
+        lo, hi = max(start - 1, 0), min(stop + 1, len(gap), len(true_gap))
+        if hi <= lo or true_gap[lo:hi].min() > threshold_px:
+            continue
+        closures += 1
+        closed += int(gap[lo:hi].min() <= threshold_px)
+    return closed, closures
+
+
+def lag_frames(opening, true_opening, max_lag=MAX_LAG_FRAMES):
+    """The shift (frames) of ``opening`` against ``true_opening`` with the highest correlation.
+
+    Positive: the synthesized opening comes later than the true one. Both (T,) float.
+    """
+    a = np.asarray(opening, np.float64)
+    b = np.asarray(true_opening, np.float64)
+    count = min(len(a), len(b))
+    a, b = a[:count] - a[:count].mean(), b[:count] - b[:count].mean()
+    best, best_score = 0, -np.inf
+    for lag in range(-max_lag, max_lag + 1):
+        x, y = (a[lag:], b[:count - lag]) if lag >= 0 else (a[:count + lag], b[-lag:])
+        score = float(np.dot(x, y) / (np.linalg.norm(x) * np.linalg.norm(y) + 1e-12))
+        if score > best_score:
+            best, best_score = lag, score
+    return best
+
+
+def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_points, frame_phones):
+    """The measures of one synthesized mouth sequence against the truth.
+
+    Parameters
+    ----------
+    model : MorphableModel
+    crops : (T, h, w, 3) uint8 or float
+        The synthesized mouth crops (the workflow's mouth video).
+    alpha : (T, Ks) float
+        The shape coordinates they were rendered from.
+    true_crops : (T', h, w, 3) float32
+    true_points : (T', 48, 2) float
+        True points in crop pixels.
+    reference_points : (48, 2) float
+        The corpus reference frame's points in crop pixels.
+    frame_phones : (T',) str
+        The true phone of each frame.
+
+    Returns
+    -------
+    dict
+        Flat figures (see the module docstring) and ``frames``, ``closures``.
+    """
+    count = min(len(crops), len(true_crops), len(alpha))
+    mask = model.mask
+    psnr, similarity = [], []
+    for index in range(count):
+        image = morphable.to_float_image(crops[index])
+        psnr.append(morphable.psnr_db(image, true_crops[index], mask))
+        similarity.append(ssim(image, true_crops[index], mask))
+    points = carried_lip_points(model, np.asarray(alpha)[:count], reference_points)
+    width = mouth_width_px(reference_points)
+    lips = list(LIP_POINTS)
+    error = np.linalg.norm(points[:, lips] - np.asarray(true_points)[:count, lips], axis=-1)
+    gap, true_gap = inner_gap_px(points), inner_gap_px(np.asarray(true_points)[:count])
+    closed, closures = closures_closed(gap, true_gap, list(frame_phones)[:count], CLOSED_GAP_FRACTION * width)
+    return {"mouth_psnr_db": float(np.mean(psnr)), "mouth_ssim": float(np.mean(similarity)),
+            "lip_landmark_error_percent": float(100 * error.mean() / width),
+            "lip_landmark_error_p95_percent": float(100 * np.percentile(error, 95) / width),
+            "mouth_opening_correlation": float(np.corrcoef(gap, true_gap)[0, 1]) if count > 2 else 0.0,
+            "closures_closed_fraction": float(closed / closures) if closures else 1.0,
+            "closures": int(closures), "lag_frames": int(lag_frames(gap, true_gap)), "frames": int(count)}
+
+
+def measure_utterance(truth_path, render_path, stabilized_path, motion_path, info_path, points_path,
+                      morphable_path, synthesized, face_path=None):
+    """Every synthesized version of one held-out sentence against its true render.
+
+    Parameters
+    ----------
+    truth_path, render_path : str or Path
+        The sentence's truth npz and true render (``results/demo/truth/heldout/<utt>.npz``, ``.../video.mp4``).
+    stabilized_path, motion_path, info_path : str or Path
+        The corpus's stabilized video (its first frame is the registration template), head motion (mask, mouth
+        box) and info (source and analysis sizes).
+    points_path : str or Path
+        The 48 points of the corpus's first frame (the clicks), in source pixels.
+    morphable_path : str or Path
+    synthesized : dict of str to (mouth video path, parameters npz path)
+        Per version name (``"trajectory"``, ``"viseme_lookup"``), what the workflow synthesized.
+    face_path : str or Path, optional
+        The pasted face video, measured in the mouth mask too (``face_mouth_psnr_db``).
+
+    Returns
+    -------
+    dict
+        ``{name}_{measure}`` for every version and measure, ``frames``, ``closures``.
+    """
+    import json
+
+    from talkmesh.io.records import read_npz
+    from talkmesh.tracking.point_sets import load_points
+
+    model = morphable.load_model(morphable_path)
+    truth = read_npz(truth_path, "rebuild the demo: snakemake --forcerun demo")
+    motion = read_npz(motion_path, "rerun the stabilize rule")
+    info = json.loads(open(info_path, encoding="utf-8").read())
+    reference = to_analysis_pixels(load_points(points_path), info["source_size"], info["analysis_size"])
+    template = next(iter(VideoReader(stabilized_path)))[2]
+    box = np.asarray(motion["mouth_box"])
+    true_crops, true_points = true_render_in_crop(truth, render_path, template, motion["mask"], box, reference)
+    reference = reference - box[:2]
+    figures = {}
+    for name, (mouth_path, parameters_path) in synthesized.items():
+        crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
+        parameters = read_npz(parameters_path, "rerun the rule that synthesized it")["parameters"]
+        measured = sequence_metrics(model, crops, model.split(parameters)[0], true_crops, true_points, reference,
+                                    truth["frame_phone"])
+        figures["frames"], figures["closures"] = measured.pop("frames"), measured.pop("closures")
+        figures.update({f"{name}_{key}": value for key, value in measured.items()})
+    if face_path is not None:
+        x0, y0, x1, y1 = (int(v) for v in box)
+        psnr = [morphable.psnr_db(morphable.to_float_image(frame[y0:y1, x0:x1]), true_crops[index], model.mask)
+                for index, _, frame in VideoReader(face_path) if index < len(true_crops)]
+        figures["face_mouth_psnr_db"] = float(np.mean(psnr))
+    return figures
+
+
+def summarize(per_utterance):
+    """Frame-weighted means over sentences (closure fractions weighted by closures), and the largest lag.
+
+    Parameters
+    ----------
+    per_utterance : list of dict
+        `measure_utterance` figures.
+
+    Returns
+    -------
+    dict
+    """
+    frames = np.array([figures["frames"] for figures in per_utterance], float)
+    closures = np.array([figures["closures"] for figures in per_utterance], float)
+    out = {}
+    for key in per_utterance[0]:
+        values = [figures[key] for figures in per_utterance]
+        if key in ("frames", "closures"):
+            out[key] = int(np.sum(values))
+        elif key.endswith("closures_closed_fraction"):
+            out[key] = float(np.average(values, weights=closures)) if closures.sum() else 1.0
+        elif key.endswith("lag_frames"):
+            out[key.replace("lag_frames", "lag_frames_max_abs")] = int(np.max(np.abs(values)))
+            out[key] = float(np.average(values, weights=frames))
+        else:
+            out[key] = float(np.average(values, weights=frames))
+    return out

@@ -1,0 +1,128 @@
+"""Tracking a whole clip: a drive video, the corpus video, or the synthesized face of an utterance.
+"""
+from pathlib import Path
+
+import numpy as np
+
+from talkmesh.core.errors import InputError
+from talkmesh.corpus.homography import scale_homographies
+from talkmesh.corpus.stabilize import estimate_head_motion
+from talkmesh.io.records import read_npz, write_npz
+from talkmesh.io.video import VideoReader
+from talkmesh.meshik.constraints import stabilize_points
+from talkmesh.tracking.landmarks import initial_points_automatic
+from talkmesh.tracking.point_sets import load_points
+from talkmesh.tracking.tracker import track_points
+
+
+def track_video(video_path, out_path, points_path=None, reference_video=None, reference_points_path=None,
+                corrections=None, analysis_size=(320, 240), head_motion_path=None):
+    """Track the 48 points through a video and remove its head motion.
+
+    The first frame's points come from ``points_path``, or are carried over from a reference frame whose
+    points are known (the corpus's first frame and the user's clicks) by tracking from it to this video's
+    first frame when the two videos have one frame size (the same camera), or else are found automatically
+    by MediaPipe Face Mesh (:func:`talkmesh.tracking.landmarks.initial_points_automatic`, an optional extra). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
+    motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
+    video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size`` (width, height).
+
+    ``head_motion_path`` gives the video's head motion when it is known already (the corpus's
+    ``head_motion.npz``: ``homographies (T, 3, 3)`` at its ``analysis_size``); otherwise it is estimated.
+    """
+    reader = VideoReader(video_path)
+    first = next(iter(reader))[2]
+    if points_path is not None:
+        initial = load_points(points_path)
+    elif reference_video is not None and next(iter(VideoReader(reference_video)))[2].shape == first.shape:
+        initial = carry_points_over(reference_video, reference_points_path, first, video_path)
+    else:
+        initial = initial_points_automatic(first, where=f"the drive points of {video_path}")
+    keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
+    result = track_points(VideoReader(video_path), initial, corrections=keys or None, name=str(video_path))
+    if head_motion_path is None:
+        frames = (frame for _, _, frame in VideoReader(video_path))
+        motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
+                                      source=str(video_path))
+        homographies = motion.homographies
+    else:
+        motion = read_npz(head_motion_path, "rerun the stabilize rule: snakemake --forcerun stabilize",
+                          keys=("homographies", "analysis_size"))
+        homographies, analysis_size = motion["homographies"], tuple(int(v) for v in motion["analysis_size"])
+        if len(homographies) != len(result.points):
+            raise InputError(head_motion_path, f"holds {len(homographies)} frames, {video_path} "
+                                               f"{len(result.points)}", "rerun it: snakemake --forcerun stabilize")
+    homographies = scale_homographies(homographies, analysis_size, reader.size)
+    write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
+                         "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
+                         "fps": np.float64(reader.fps), "image_size": np.asarray(reader.size, np.int64)})
+
+
+def carry_points_over(reference_video, reference_points_path, frame, video_path):
+    """The reference frame's 48 points moved onto ``frame`` by tracking from one to the other. (48, 2)"""
+    if reference_video is None or reference_points_path is None:
+        raise InputError(video_path, "has no points for its first frame",
+                         "give drive.<name>.points, a JSON file with the 48 points of its first frame")
+    reference = next(iter(VideoReader(reference_video)))[2]
+    if reference.shape != frame.shape:
+        raise InputError(video_path, f"is {frame.shape[1]}x{frame.shape[0]}, the corpus {reference.shape[1]}x"
+                         f"{reference.shape[0]}, so the corpus points cannot be carried over",
+                         "give drive.<name>.points, a JSON file with the 48 points of its first frame")
+    return track_points([reference, frame], load_points(reference_points_path), name=str(video_path)).points[1]
+
+
+def track_synthesized(face, out_path, points_path, info_path, fps=None, track_size=None):
+    """Track the 48 points through a synthesized face video, which shows the stabilized corpus head.
+
+    Its first frame shares the corpus reference frame's head, so the user's clicks carry over. The frames are
+    enlarged (bicubic) to ``track_size`` for tracking and the points are mapped back to the face video's
+    pixels: the tracker's windows, tolerances and pyramid were measured at the corpus video's size, and on the
+    corpus's own sentences tracking at it gave the lower end-to-end lip error (issue 5's speech notes).
+    Writes ``out_path`` like :func:`track_video` (``points`` in the face video's pixels, ``fb_error_px``
+    scaled to them; ``stabilized_points`` equal ``points``: the head is already still).
+
+    Parameters
+    ----------
+    face : str, Path or iterable of (h, w, 3) uint8
+        The face video, or its frames (:func:`talkmesh.mmm.paste.pasted_frames`: the pictures before H.264, whose
+        compression costs the tracker accuracy), at the corpus's analysis size.
+    fps : float, optional
+        The frame rate; needed when ``face`` is frames (a video gives its own).
+    track_size : (int, int), optional
+        Width and height to track at; defaults to the corpus video's size (``source_size`` in ``info_path``).
+    """
+    import itertools
+    import json
+
+    import cv2
+
+    info = json.loads(Path(info_path).read_text())
+    source = np.array(info["source_size"], float)
+    if isinstance(face, (str, Path)):
+        reader = VideoReader(face)
+        fps, name, frames = reader.fps, str(face), (frame for _, _, frame in reader)
+    elif fps is None:
+        raise ValueError("track_synthesized: give fps with frames")
+    else:
+        name, frames = "the synthesized face frames", iter(face)
+    first = next(frames, None)
+    if first is None or tuple(first.shape[1::-1]) != tuple(info["analysis_size"]):
+        size = "no frames" if first is None else f"{first.shape[1]}x{first.shape[0]}"
+        raise InputError(name, f"has {size}, the corpus analysis size is {info['analysis_size'][0]}x"
+                               f"{info['analysis_size'][1]} ({info_path})",
+                         "rerun the synthesis from the current corpus: snakemake --forcerun paste_face")
+    size = np.array(first.shape[1::-1], float)
+    target = np.array(info["source_size"] if track_size is None else track_size, float)
+    scale = target / size
+
+    def enlarged():
+        for frame in itertools.chain([first], frames):
+            yield (frame if (scale == 1).all()
+                   else cv2.resize(frame, tuple(int(v) for v in target), interpolation=cv2.INTER_CUBIC))
+
+    initial = (load_points(points_path) + 0.5) * (target / source) - 0.5  # pixel centres as cv2.resize maps them
+    result = track_points(enlarged(), initial, name=name)
+    points = (result.points + 0.5) / scale - 0.5
+    write_npz(out_path, {"points": points, "stabilized_points": points,
+                         "homographies": np.repeat(np.eye(3)[None], len(points), axis=0),
+                         "flags": result.flags, "fb_error_px": (result.fb_error_px / scale.mean()).astype(np.float32),
+                         "fps": np.float64(fps), "image_size": size.astype(np.int64)})
