@@ -5,7 +5,8 @@ import pytest
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_INDEX, LEFT_EYE, MOUTH, RIGHT_EYE
-from talkmesh.meshik.constraints import FeatureMapping, stabilize_points
+from talkmesh.corpus.homography import stabilize_points
+from talkmesh.meshik.constraints import FeatureMapping
 
 
 def project(vertices, scale=(40.0, 36.0), centre=(320.0, 260.0)):

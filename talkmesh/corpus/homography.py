@@ -170,6 +170,10 @@ def _robust_weights(residual_px, robust, base_weights):
     return np.where(residual_px < threshold, (1.0 - (residual_px / threshold) ** 2) ** 2, 0.0)
 
 
+
+
+
+
 def scale_homographies(homographies, from_size, to_size):
     """Move homographies from one image size to another: ``H_to = S H_from S^-1``.
 
@@ -226,3 +230,24 @@ def corner_error_px(estimated, true, size, box=None):
         return points[..., :2] / points[..., 2:3]
 
     return np.linalg.norm(mapped_corners(estimated) - mapped_corners(true), axis=2).mean(axis=1)
+
+
+def stabilize_points(points, homography):
+    """Undo head motion: map points of frame t back into frame 0 with the inverse of its homography.
+
+    Parameters
+    ----------
+    points : (..., 48, 2) float64
+        Image points of frame t (or (T, 48, 2) of T frames with ``homography`` (T, 3, 3)).
+    homography : (3, 3) or (T, 3, 3) float64
+        ``H[t]`` with ``p_t ~ H[t] @ p_0`` (as :mod:`talkmesh.corpus.stabilize` and the demo truth give it).
+
+    Returns
+    -------
+    ndarray, same shape as ``points``
+    """
+    points = np.asarray(points, np.float64)
+    inverse = np.linalg.inv(np.asarray(homography, np.float64))
+    homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+    mapped = np.einsum("...ij,...kj->...ki", inverse, homogeneous)
+    return mapped[..., :2] / mapped[..., 2:3]

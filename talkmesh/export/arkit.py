@@ -21,8 +21,6 @@ ARKIT_NAMES = (
     "browDown_L", "browDown_R", "browInnerUp", "browOuterUp_L", "browOuterUp_R",
     "cheekPuff", "cheekSquint_L", "cheekSquint_R", "noseSneer_L", "noseSneer_R", "tongueOut",
 )
-
-
 # Live Link Face appends head and eye rotations; a mesh animation has none (the meshes carry no head pose).
 LIVE_LINK_ROTATIONS = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",
                        "RightEyeYaw", "RightEyePitch", "RightEyeRoll")
@@ -35,8 +33,6 @@ def live_link_column(arkit_name):
 
 
 LIVE_LINK_COLUMNS = tuple(live_link_column(name) for name in ARKIT_NAMES)
-
-
 _ARKIT_LOOKUP = {key.lower(): index for index, name in enumerate(ARKIT_NAMES)
                  for key in (name, live_link_column(name))}
 

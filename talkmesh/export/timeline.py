@@ -12,7 +12,6 @@ from talkmesh.io.textgrid import SILENCE
 # The 15 visemes of the Oculus/Meta Lipsync SDK (also Ready Player Me's and many avatar SDKs' viseme morphs).
 VISEMES = ("sil", "PP", "FF", "TH", "DD", "kk", "CH", "SS", "nn", "RR", "aa", "E", "ih", "oh", "ou")
 
-
 # ARPAbet (CMUdict's 39 phones) to those visemes. Vowels go by the mouth shape they start with; /h/ takes the
 # back-consonant shape (as Amazon Polly's viseme set does), /j/ the spread ih and /w/ the rounded ou.
 ARPABET_TO_VISEME = {

@@ -27,27 +27,6 @@ RIGID_POINTS = tuple(FEATURE_INDEX[name] for name in (
     "nose_left_wing", "right_cheek", "left_cheek"))
 
 
-def stabilize_points(points, homography):
-    """Undo head motion: map points of frame t back into frame 0 with the inverse of its homography.
-
-    Parameters
-    ----------
-    points : (..., 48, 2) float64
-        Image points of frame t (or (T, 48, 2) of T frames with ``homography`` (T, 3, 3)).
-    homography : (3, 3) or (T, 3, 3) float64
-        ``H[t]`` with ``p_t ~ H[t] @ p_0`` (as :mod:`talkmesh.corpus.stabilize` and the demo truth give it).
-
-    Returns
-    -------
-    ndarray, same shape as ``points``
-    """
-    points = np.asarray(points, np.float64)
-    inverse = np.linalg.inv(np.asarray(homography, np.float64))
-    homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
-    mapped = np.einsum("...ij,...kj->...ki", inverse, homogeneous)
-    return mapped[..., :2] / mapped[..., 2:3]
-
-
 def remove_head_pose(points, neutral_feature_vertices, reference=0, rigid=RIGID_POINTS):
     """Undo head motion with the face's 3D shape: where each point would be in the reference frame's pose.
 
@@ -317,7 +296,7 @@ class FeatureMapping:
         Parameters
         ----------
         points : (48, 2) or (T, 48, 2) float
-            Tracked image points (pixels, y down), head motion already removed (see :func:`stabilize_points`).
+            Tracked image points (pixels, y down), head motion already removed (see :func:`talkmesh.corpus.homography.stabilize_points`).
         depth : bool
             Also return z, kept at the neutral mesh's value (algorithms.md 5.6, option B).
 

@@ -1,4 +1,4 @@
-"""Mesh-based inverse kinematics (Sumner, Zwicker, Gotsman, Popović 2005) and the baselines it is measured against.
+"""Mesh-based inverse kinematics (Sumner, Zwicker, Gotsman, Popović 2005): the MeshIK solver.
 
 MeshIK poses a mesh so that a few handle vertices land on their targets while the rest of the mesh stays in
 the space spanned by example meshes of one connectivity. A mesh is described by its deformation gradients:
@@ -14,7 +14,12 @@ The handles are hard constraints (or soft, with ``constraint_weight``), so the s
 ``A = G_u^T G_u`` of the free coordinates never changes: it is factored once (sparse Cholesky, cholespy) and
 every Gauss-Newton iteration costs k + 1 back-substitutions per coordinate and a small k x k Schur system.
 The triangles' fourth vertices are eliminated in closed form (see `_gradient_operator`), so the factored
-system has one unknown per free vertex instead of one per vertex and triangle.
+system has one unknown per free vertex instead of one per vertex and triangle. The deformation gradients
+themselves are in :mod:`talkmesh.meshik.gradients`, the baselines in :mod:`talkmesh.meshik.baselines`.
+
+Why one module: the solver class, its Gauss-Newton system (``_System``, ``_Block``, ``_Mode``) and the bounded
+weight solve share one factorization and the warm-start state of the last solve; apart, each would reach into
+the other's private arrays.
 """
 from dataclasses import dataclass
 

@@ -6,9 +6,7 @@ import numpy as np
 
 log = logging.getLogger("talkmesh")
 
-
 SILENCE = "SIL"
-
 
 PHONEME_CLASSES = {
     "bilabial": ("P", "B", "M"),
@@ -31,6 +29,10 @@ PHONE_CLASS = {phone: name for name, phones in PHONEME_CLASSES.items() for phone
 def phone_class(phone):
     """The class of an ARPAbet phone (stress digits ignored); ``None`` for an unknown label."""
     return PHONE_CLASS.get(str(phone).rstrip("012").upper())
+
+
+
+
 
 
 def segments(labels):

@@ -24,6 +24,9 @@ Texture
     Skin ``uv`` is a planar frontal projection (u from x, v from y, v = 0 at the top) over the skin's bounding
     box, into a procedural skin with pores and freckles, darker brows and lip colour placed from the feature
     vertices. The seed chooses colours and texture noise only; the geometry is the rig's own.
+
+Why one module: loading, orienting, scaling, texturing and the part materials all key on the rig's vertex ranges
+(``ICT_PARTS``) and feature vertices; apart, those ranges would be passed between modules for no reader's gain.
 """
 import json
 import logging

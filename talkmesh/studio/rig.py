@@ -4,6 +4,9 @@ The skin is a blue-noise Delaunay triangulation of the face's rest plane, lifted
 :meth:`Layout.depth`, with real holes where the lips part and the eyes open. Behind the holes sit a mouth
 cavity, upper and lower teeth, a tongue and two eyeballs, all parts of the same mesh so every expression
 shares one connectivity. Lengths are centimetres in the rig frame (x to the subject's left, y up, z out).
+
+Why one module: every part (skin, eyeballs, teeth, tongue, cavity, inner lip) is built in one pass against one
+layout and one vertex numbering, and the expression shapes index those parts directly.
 """
 from dataclasses import dataclass, field
 from functools import cached_property

@@ -5,11 +5,10 @@ from pathlib import Path
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.corpus.homography import scale_homographies
+from talkmesh.corpus.homography import scale_homographies, stabilize_points
 from talkmesh.corpus.stabilize import estimate_head_motion
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
-from talkmesh.meshik.constraints import stabilize_points
 from talkmesh.tracking.landmarks import initial_points_automatic
 from talkmesh.tracking.point_sets import load_points
 from talkmesh.tracking.tracker import track_points
@@ -45,12 +44,13 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
                                       source=str(video_path))
         homographies = motion.homographies
     else:
-        motion = read_npz(head_motion_path, "rerun the stabilize rule: snakemake --forcerun stabilize",
+        motion = read_npz(head_motion_path, "estimate the head motion again",
                           keys=("homographies", "analysis_size"))
         homographies, analysis_size = motion["homographies"], tuple(int(v) for v in motion["analysis_size"])
         if len(homographies) != len(result.points):
             raise InputError(head_motion_path, f"holds {len(homographies)} frames, {video_path} "
-                                               f"{len(result.points)}", "rerun it: snakemake --forcerun stabilize")
+                                               f"{len(result.points)}",
+                             "estimate the head motion again from this video", stale=head_motion_path)
     homographies = scale_homographies(homographies, analysis_size, reader.size)
     write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
                          "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
@@ -109,7 +109,8 @@ def track_synthesized(face, out_path, points_path, info_path, fps=None, track_si
         size = "no frames" if first is None else f"{first.shape[1]}x{first.shape[0]}"
         raise InputError(name, f"has {size}, the corpus analysis size is {info['analysis_size'][0]}x"
                                f"{info['analysis_size'][1]} ({info_path})",
-                         "rerun the synthesis from the current corpus: snakemake --forcerun paste_face")
+                         "synthesize the mouth again from the current corpus",
+                         stale=face if isinstance(face, (str, Path)) else None)
     size = np.array(first.shape[1::-1], float)
     target = np.array(info["source_size"] if track_size is None else track_size, float)
     scale = target / size

@@ -13,25 +13,13 @@ from talkmesh.io.atomic import atomic_path
 
 POINT_COUNT = len(FEATURE_NAMES)
 
-
 # Flags per point and frame, a bit mask (0 means tracked by Lucas-Kanade and passed every check).
 KEYFRAME = 1   # given: the initial points or a correction
-
-
 REFINED = 2    # aligned with the keyframe's appearance (drift control)
-
-
 DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the dense flow was used
-
-
 LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
-
-
 PRIOR = 16     # the position broke a mouth shape prior and no alignment was found near the prior's place
-
-
 FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost", PRIOR: "prior"}
-
 
 # Points on a motion boundary (x sign, y sign; image y down) are aligned with the keyframe on their own side
 # only. The inner lip contour lies between a lip and the mouth cavity, teeth or tongue, which move
@@ -48,18 +36,12 @@ BOUNDARY_SIDES = {
     FEATURE_INDEX["lip_inner_upper_3"]: (0, -1), FEATURE_INDEX["lip_inner_lower_3"]: (0, 1),
     FEATURE_INDEX["lip_inner_lower_middle"]: (0, 1), FEATURE_INDEX["lip_inner_lower_1"]: (0, 1),
 }
-
-
 # A point that lost its feature (an inner lip point that slid onto the other lip as the lips met) would never
 # find it again from its own prediction, so each inner lip point is also aligned from where the lip it sits on
 # puts it: an affine fit of that lip's outer contour motion since the keyframe (the inner corners follow the
 # whole outer contour). The better-correlating alignment wins.
 _UPPER_LIP = (*range(18, 25),)
-
-
 _LOWER_LIP = (*range(24, 30), 18, FEATURE_INDEX["below_lower_lip"])
-
-
 SUPPORTS = (
     ((FEATURE_INDEX["lip_inner_upper_1"], FEATURE_INDEX["lip_inner_upper_middle"],
       FEATURE_INDEX["lip_inner_upper_3"]), _UPPER_LIP),
@@ -71,56 +53,37 @@ SUPPORTS = (
     ((FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["right_eye_bottom"]), (0, 2, 8, 9, 10)),
     ((FEATURE_INDEX["left_eye_top"], FEATURE_INDEX["left_eye_bottom"]), (4, 6, 11, 12, 13)),
 )
-
-
 # Shape priors (see the module docstring, step 3): each inner lip point keeps its keyframe offset from the
 # point of its lip's outer contour at the same keyframe x (linear between the two outer points around it);
 # each outer corner keeps its offset from the inner corner.
 _UPPER_OUTER = (*range(18, 25),)
-
-
 _LOWER_OUTER = (*range(24, 30), 18)
-
-
 LIP_THICKNESS = (
     *((FEATURE_INDEX[name], _UPPER_OUTER) for name in ("lip_inner_upper_1", "lip_inner_upper_middle",
                                                         "lip_inner_upper_3")),
     *((FEATURE_INDEX[name], _LOWER_OUTER) for name in ("lip_inner_lower_3", "lip_inner_lower_middle",
                                                         "lip_inner_lower_1")),
 )
-
-
 # Along the lip, each outer lip point (corners left out) keeps the place an affine fit of the other outer
 # points' motion since the keyframe gives it.
 OUTER_LIP_SPACING = tuple(((row,), tuple(i for i in OUTER_LIP if i != row)) for row in OUTER_LIP
                           if row not in MOUTH_CORNERS)
-
-
 CORNER_PAIRS = ((FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_inner_right_corner"]),
                 (FEATURE_INDEX["lip_outer_left_corner"], FEATURE_INDEX["lip_inner_left_corner"]))
-
-
 # Points that move with the head only: their similarity since the keyframe turns and scales the offsets. Unlike
 # talkmesh.meshik.constraints.RIGID_POINTS (a 3D pose, where the nose tip's depth is least affine), a 2D similarity
 # takes the nose tip and leaves out the cheeks, which a smile moves.
 HEAD_POINTS = tuple(FEATURE_INDEX[name] for name in (
     "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer", "nose_bridge", "nose_tip",
     "nose_right_wing", "nose_left_wing"))
-
-
 # The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
 # level coarser.
 MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)
-
-
 # In a blink an eyelid margin moves up to 6 px a frame while the eye under it stays, then disappears: a full
 # window sees two motions and fails. The lid's side of the window moves with the lid.
 EYELIDS = tuple(FEATURE_INDEX[name] for name in ("right_eye_top", "right_eye_bottom", "left_eye_top",
                                                  "left_eye_bottom"))
-
-
 PAIRED_LIDS = EYELIDS[2:] + EYELIDS[:2]  # the other eye's same lid, for each of EYELIDS
-
 
 _CORRECTIONS_FIX = ("add keyframes to `tracking.corrections` ({frame_index: 48 [x, y] points}) just before "
                     "and after the frames where tracking fails, or cut the video there")
@@ -194,6 +157,8 @@ class TrackerSettings:
     unconfirmed_corner_factor: float = 0.0
     outer_lip_spacing: float = 1.0
     lid_windows: bool = True
+
+
 
 
 def check_points(points, where, expected=POINT_COUNT):

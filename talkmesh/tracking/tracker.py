@@ -56,7 +56,12 @@ Frames stream: the forward pass holds two frames; a backward pass needs the gray
 keyframe span only (about 0.3 MB per 640x480 frame), so memory is bounded by the longest span between
 corrections, never by the video.
 
-Coordinates are pixels with pixel centres at integers (OpenCV's convention), x right, y down.
+Coordinates are pixels with pixel centres at integers (OpenCV's convention), x right, y down. The points as
+data (flags, groups, settings, checks) are in :mod:`talkmesh.tracking.point_sets`, the template windows in
+:mod:`talkmesh.tracking.windows`.
+
+Why one module: the frame-to-frame stepper, the shape prior and the loss watch run in one loop over one set of
+per-point state (positions, flags, warps, keyframe templates), which each of them reads and updates.
 """
 import math
 from pathlib import Path
@@ -67,7 +72,6 @@ import numpy as np
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_NAMES, INNER_LIP, MOUTH_CORNERS, OUTER_LIP
 from talkmesh.core.progress import Progress, log
-from talkmesh.tracking.landmarks import MEDIAPIPE_LANDMARKS
 from talkmesh.tracking.point_sets import (
     _CORRECTIONS_FIX,
     BOUNDARY_SIDES,
@@ -93,11 +97,6 @@ from talkmesh.tracking.point_sets import (
 from talkmesh.tracking.windows import _sample_image, _Template
 
 # --- input ----------------------------------------------------------------------------------------------
-
-
-# --- MediaPipe (optional) ---------------------------------------------------------------------------------
-
-assert len(MEDIAPIPE_LANDMARKS) == POINT_COUNT
 
 
 # --- frames -----------------------------------------------------------------------------------------------
@@ -129,8 +128,8 @@ def _gray(frame):
     return np.ascontiguousarray(frame)
 
 
-# --- one step -----------------------------------------------------------------------------------------------
 
+# --- one step -----------------------------------------------------------------------------------------------
 class _Frame:
     """A frame as the tracker needs it: uint8 gray for OpenCV, and float levels with gradients."""
 
@@ -453,8 +452,8 @@ def _sample(flow, points):
     return cv2.remap(flow, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, 2)
 
 
-# --- the passes ----------------------------------------------------------------------------------------------
 
+# --- the passes ----------------------------------------------------------------------------------------------
 class _LossWatch:
     """Raises InputError when points leave the image or most points are lost for several frames running."""
 
