@@ -162,7 +162,7 @@ def bad_audio(kind, folder, good):
 
 @pytest.mark.parametrize("kind", ["missing", "not audio", "zero length", "silent", "truncated", "video only"])
 def test_bad_audio_is_refused_with_its_name(speech, tmp_path, kind):
-    from talkmesh.corpus import align
+    from talkmesh.corpus.align import align
 
     path = bad_audio(kind, tmp_path, speech[0])
     with pytest.raises(InputError) as error:
@@ -172,7 +172,7 @@ def test_bad_audio_is_refused_with_its_name(speech, tmp_path, kind):
 
 @pytest.mark.parametrize("kind", ["not UTF-8", "empty", "only punctuation", "binary TextGrid", "TextGrid of text"])
 def test_a_bad_transcript_is_refused_with_its_name(speech, tmp_path, kind):
-    from talkmesh.corpus import align
+    from talkmesh.corpus.align import align
 
     suffix = ".TextGrid" if "TextGrid" in kind else ".txt"
     path = tmp_path / f"transcript{suffix}"

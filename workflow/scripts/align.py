@@ -2,7 +2,7 @@
 from pathlib import Path
 
 from talkmesh.core.progress import to_log
-from talkmesh.corpus import align
+from talkmesh.corpus.align import align
 from talkmesh.corpus.digitize import label_frames, read_info
 
 with to_log(snakemake.log[0]):
