@@ -246,7 +246,7 @@ VIDEO_FAULTS = ["missing", "not video", "zero length", "truncated", "audio only"
 
 @pytest.mark.parametrize("kind", VIDEO_FAULTS)
 def test_a_bad_corpus_video_is_refused_with_its_name_and_nothing_is_written(tiny_run, tmp_path, kind):
-    from talkmesh.corpus import digitize
+    from talkmesh.corpus.digitize import digitize
 
     path = bad_video(kind, tmp_path, tiny_run / "demo/heldout/heldout01/video.mp4")
     out = tmp_path / "out"

@@ -1,6 +1,6 @@
 """Snakemake adapter for the digitize rule."""
 from talkmesh.core.progress import to_log
-from talkmesh.corpus import digitize
+from talkmesh.corpus.digitize import digitize
 
 with to_log(snakemake.log[0]):
     output = snakemake.output
