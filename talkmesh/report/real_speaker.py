@@ -1,0 +1,331 @@
+"""Measures of a real speaker's test sentences, where there is no 3D truth: each sentence's speech animation and
+synthesized mouth against the real video of that sentence.
+
+A test sentence is an utterance (its audio and transcript) whose real video is also a drive video of the same
+name. The independent estimate of what his lips did is a face landmark detector run on every frame of that video
+(:func:`talkmesh.tracking.landmarks.detect_face_points`), never the workflow's own tracks:
+
+- **speech animation**: the inner-lip gap of the speech meshes (upper minus lower inner-lip middle feature vertex,
+  along the mesh's y) against the detector's inner-lip gap in the video, as a correlation at lag 0 and the lag
+  (frames of the video) of the best correlation; beside it the same for the drive-path animation of the video, for
+  the mean-viseme baseline (each frame the mean corpus-animation weights of its viseme) and the speech animation's
+  correlation with the drive path (lip opening, and the example weights averaged over the examples that move);
+- **tracking**: the workflow's 48 tracked points of the video against the detector's, in % of the inter-ocular
+  distance (outer eye corners);
+- **synthesized mouth**: the sentence's real video brought into the corpus's stabilized frame (its own head motion,
+  then its first frame registered to the corpus's first stabilized frame), cropped to the mouth box and measured
+  against the synthesized mouth with :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the detector's points
+  standing in for the true ones.
+
+The meshes and the mouth video run at the speech frame rate, the video at its own: every signal is taken at the
+video's frame times, by linear interpolation (weights) or the nearest frame (images).
+"""
+import numpy as np
+
+from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
+from talkmesh.report.metrics import mean_viseme_meshes
+from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px
+
+MOVING_WEIGHT_STD = 1e-3  # an example whose weight varies less than this over a sentence is left out of the mean
+
+
+def video_landmarks(video_path):
+    """The detector's 48 points on every frame of a video.
+
+    Returns
+    -------
+    (T, 48, 2) float64
+        Pixels of the video, pixel centres at integers; NaN on frames where no face was found.
+    """
+    from talkmesh.io.video import VideoReader
+    from talkmesh.tracking.landmarks import detect_face_points
+
+    points = []
+    for _, _, frame in VideoReader(video_path):
+        found = detect_face_points(frame)
+        points.append(np.full((48, 2), np.nan) if found is None else found)
+    return np.stack(points)
+
+
+def at_times(values, fps, times_s):
+    """Per-frame values (frame ``i`` at ``i / fps``) taken at other times, linearly interpolated, held at the ends.
+
+    Parameters
+    ----------
+    values : (T, ...) float
+    fps : float
+    times_s : (S,) float
+
+    Returns
+    -------
+    (S, ...) float64
+    """
+    values = np.asarray(values, np.float64)
+    frames = np.clip(np.asarray(times_s, np.float64) * fps, 0, len(values) - 1)
+    low = np.floor(frames).astype(int)
+    high = np.minimum(low + 1, len(values) - 1)
+    share = (frames - low).reshape((-1,) + (1,) * (values.ndim - 1))
+    return values[low] * (1 - share) + values[high] * share
+
+
+def frame_times_s(count, fps):
+    """(count,) the times of a video's frames, the first at 0."""
+    return np.arange(count) / float(fps)
+
+
+def mesh_inner_gap(weights, examples, handles, reference):
+    """The inner-lip gap of meshes blended from example weights, from the two inner-lip middle feature vertices.
+
+    Parameters
+    ----------
+    weights : (T, k) float
+        Example weights per frame (the reference's weight is ignored: its offset is zero).
+    examples : (k, n, 3) float
+        The example meshes, the reference among them.
+    handles : (48,) int
+        The feature vertex ids, in tracking-point order.
+    reference : int
+        The neutral example.
+
+    Returns
+    -------
+    (T,) float64
+        Upper minus lower inner-lip middle vertex along y (mesh units; y up), so an open mouth is positive.
+    """
+    examples = np.asarray(examples, np.float64)
+    ids = np.asarray(handles)[[INNER_LIP_UPPER_MIDDLE, INNER_LIP_LOWER_MIDDLE]]
+    offsets = examples[:, ids, 1] - examples[reference, ids, 1]  # (k, 2)
+    heights = examples[reference, ids, 1] + np.asarray(weights, np.float64) @ offsets  # (T, 2)
+    return heights[:, 0] - heights[:, 1]
+
+
+def correlation(a, b):
+    """Pearson correlation of two (T,) signals over the frames where both are finite; 0 when either is constant."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    keep = np.isfinite(a) & np.isfinite(b)
+    if keep.sum() < 3 or a[keep].std() == 0 or b[keep].std() == 0:
+        return 0.0
+    return float(np.corrcoef(a[keep], b[keep])[0, 1])
+
+
+def best_lag(a, b, max_lag=MAX_LAG_FRAMES):
+    """The shift (frames) of ``a`` against ``b`` with the highest correlation; positive: ``a`` comes later."""
+    scores = {}
+    for lag in range(-max_lag, max_lag + 1):
+        x, y = (a[lag:], b[:len(b) - lag]) if lag >= 0 else (a[:len(a) + lag], b[-lag:])
+        scores[lag] = correlation(x, y)
+    return max(scores, key=lambda lag: (scores[lag], -abs(lag)))
+
+
+def opening_figures(name, opening, video_gap):
+    """``{name}_opening_correlation`` (lag 0) and ``{name}_opening_lag_frames`` of one opening signal against the
+    detector's gap, both (S,) at the video's frames."""
+    return {f"{name}_opening_correlation": correlation(opening, video_gap),
+            f"{name}_opening_lag_frames": int(best_lag(opening, video_gap))}
+
+
+def weight_correlation(weights, other):
+    """The mean, over the examples whose weight moves in either, of the per-example correlation of two (S, k)
+    weight sequences at the same frames."""
+    weights, other = np.asarray(weights, np.float64), np.asarray(other, np.float64)
+    moving = (weights.std(axis=0) > MOVING_WEIGHT_STD) | (other.std(axis=0) > MOVING_WEIGHT_STD)
+    values = [correlation(weights[:, k], other[:, k]) for k in np.flatnonzero(moving)]
+    return float(np.mean(values)) if values else 0.0
+
+
+def speech_against_video(speech_weights, speech_fps, speech_phones, video_points, video_fps, examples, handles,
+                         reference, corpus_weights, corpus_phones, drive_weights=None):
+    """The speech animation of one test sentence against the detector on its real video.
+
+    Parameters
+    ----------
+    speech_weights : (T, k) float
+        The utterance's example weights (speech meshes) at ``speech_fps``.
+    speech_phones : (T,) str
+        Its phone per frame (the utterance's alignment).
+    video_points : (S, 48, 2) float
+        The detector's points on the video's frames (NaN where no face).
+    video_fps : float
+    examples : (k, n, 3) float
+    handles : (48,) int
+    reference : int
+        The examples' neutral mesh.
+    corpus_weights : (C, k) float
+        The corpus animation's weights; with ``corpus_phones`` (C,) str, for the mean-viseme baseline.
+    drive_weights : (S, k) float, optional
+        The drive path's weights for the same video.
+
+    Returns
+    -------
+    dict
+        Flat figures: ``speech_``, ``mean_viseme_`` and ``drive_opening_correlation`` / ``_lag_frames``,
+        ``speech_vs_drive_opening_correlation``, ``speech_vs_drive_weight_correlation``, ``frames``.
+    """
+    video_gap = inner_gap_px(video_points)
+    times = frame_times_s(len(video_points), video_fps)
+    speech = at_times(speech_weights, speech_fps, times)
+    viseme = at_times(mean_viseme_meshes(corpus_weights, corpus_phones, speech_phones), speech_fps, times)
+    figures = {**opening_figures("speech", mesh_inner_gap(speech, examples, handles, reference), video_gap),
+               **opening_figures("mean_viseme", mesh_inner_gap(viseme, examples, handles, reference), video_gap)}
+    if drive_weights is not None:
+        drive = np.asarray(drive_weights, np.float64)[:len(times)]
+        count = min(len(drive), len(speech))
+        drive_gap = mesh_inner_gap(drive, examples, handles, reference)
+        figures.update(opening_figures("drive", drive_gap, video_gap[:len(drive_gap)]))
+        figures["speech_vs_drive_opening_correlation"] = correlation(
+            mesh_inner_gap(speech[:count], examples, handles, reference), drive_gap[:count])
+        figures["speech_vs_drive_weight_correlation"] = weight_correlation(speech[:count], drive[:count])
+    figures["frames"] = len(times)
+    return figures
+
+
+def tracking_against_landmarks(tracked, detected):
+    """The workflow's tracked points against the detector's on the same frames.
+
+    Parameters
+    ----------
+    tracked, detected : (T, 48, 2) float
+        Pixels; ``detected`` NaN where no face was found (those frames are left out).
+
+    Returns
+    -------
+    dict
+        ``track_landmark_distance_percent_iod`` (mean over points and frames), its 95th percentile, ``_px``.
+    """
+    count = min(len(tracked), len(detected))
+    tracked, detected = np.asarray(tracked, np.float64)[:count], np.asarray(detected, np.float64)[:count]
+    found = np.isfinite(detected).all(axis=(1, 2))
+    distance = np.linalg.norm(tracked[found] - detected[found], axis=-1)
+    iod = np.linalg.norm(detected[found][:, EYE_OUTER_CORNERS[0]] - detected[found][:, EYE_OUTER_CORNERS[1]], axis=-1)
+    percent = 100 * distance / iod[:, None]
+    return {"track_landmark_distance_px": float(distance.mean()),
+            "track_landmark_distance_percent_iod": float(percent.mean()),
+            "track_landmark_distance_p95_percent_iod": float(np.percentile(percent, 95)),
+            "track_landmark_frames": int(found.sum())}
+
+
+def summarize(per_sentence):
+    """Frame-weighted means over the test sentences, and the worst sentence of each correlation and distance.
+
+    Parameters
+    ----------
+    per_sentence : dict of str to dict
+        Figures per sentence name.
+
+    Returns
+    -------
+    dict
+    """
+    names = sorted(per_sentence)
+    frames = np.array([per_sentence[name]["frames"] for name in names], float)
+    out = {"sentences": len(names), "frames": int(frames.sum())}
+    for key in per_sentence[names[0]]:
+        if key == "frames":
+            continue
+        values = np.array([per_sentence[name][key] for name in names], float)
+        if key.endswith("lag_frames"):
+            out[key + "_max_abs"] = int(np.max(np.abs(values)))
+            continue
+        out[key] = float(np.average(values, weights=frames))
+        if key.endswith("correlation"):
+            out[key + "_worst"] = float(values.min())
+        elif "distance" in key:
+            out[key + "_worst"] = float(values.max())
+    return out
+
+
+def real_video_in_crop(video_path, template, face_mask, box, reference_points, video_points):
+    """A real video of a test sentence in the corpus's stabilized frame: mouth crops and the detector's points.
+
+    The video's head motion against its own first frame comes from the stabilize stage's estimator (its own head
+    mask); its first frame is registered to the corpus's first stabilized frame by ECC on the corpus's head mask
+    outside the mouth box, started from the homography between the two frames' detected points.
+
+    Parameters
+    ----------
+    video_path : str or Path
+    template : (H, W, 3) uint8
+        The corpus's first stabilized frame (analysis size).
+    face_mask : (H, W) bool
+        The corpus's head mask.
+    box : (4,) int
+        The mouth box ``x0, y0, x1, y1``.
+    reference_points : (48, 2) float
+        The corpus's first-frame points, in analysis pixels.
+    video_points : (T, 48, 2) float
+        The detector's points on the video, in its own pixels (NaN where no face).
+
+    Returns
+    -------
+    crops : (T, h, w, 3) float32
+        BGR in [0, 1].
+    points : (T, 48, 2) float64
+        The detector's points in crop pixels (NaN where no face).
+    """
+    import cv2
+
+    from talkmesh.corpus import face_regions, stabilize
+    from talkmesh.corpus.homography import stabilize_points
+    from talkmesh.io.video import VideoReader
+    from talkmesh.mmm.morphable import to_float_image
+    from talkmesh.report.mouth_metrics import _apply_inverse, register_first_frame, to_analysis_pixels
+
+    size = (template.shape[1], template.shape[0])
+    source = [frame for _, _, frame in VideoReader(video_path)]
+    full = (source[0].shape[1], source[0].shape[0])
+    frames = [cv2.resize(frame, size, interpolation=cv2.INTER_AREA) for frame in source]
+    motion = stabilize.estimate_head_motion(iter(frames), face_regions.head_mask(frames[0], source=video_path),
+                                            analysis_size=size, source=str(video_path))
+    points = to_analysis_pixels(video_points, full, size)
+    first = np.flatnonzero(np.isfinite(points).all(axis=(1, 2)))[0]
+    start, _ = cv2.findHomography(np.asarray(reference_points, np.float64),
+                                  stabilize_points(points[first], motion.homographies[first]), 0)
+    mask = np.asarray(face_mask, bool).copy()
+    x0, y0, x1, y1 = (int(v) for v in box)
+    mask[y0:y1, x0:x1] = False
+    align = register_first_frame(template, frames[0], mask, start)
+    crops = np.empty((len(frames), y1 - y0, x1 - x0, 3), np.float32)
+    out = np.full((len(frames), 48, 2), np.nan)
+    for index, frame in enumerate(frames):
+        homography = motion.homographies[index] @ align
+        still = stabilize.stabilize_frame(frame, homography)
+        crops[index] = to_float_image(np.ascontiguousarray(face_regions.crop_box(still, box)))
+        if np.isfinite(points[index]).all():
+            out[index] = _apply_inverse(homography, points[index]) - [x0, y0]
+    return crops, out
+
+
+def nearest_frames(count, fps, times_s):
+    """(S,) int: for each time, the frame of a ``count``-frame sequence at ``fps`` nearest to it."""
+    return np.clip(np.rint(np.asarray(times_s) * fps).astype(int), 0, count - 1)
+
+
+def mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points, video_fps, reference_points,
+                        phones):
+    """The synthesized mouth of a test sentence against its real video, at the video's frames.
+
+    Parameters
+    ----------
+    model : MorphableModel
+    crops : (T, h, w, 3) uint8
+        The synthesized mouth at ``speech_fps``; ``alpha`` (T, Ks) its shape coordinates.
+    real_crops : (S, h, w, 3) float32
+        The real video's mouth crops (:func:`real_video_in_crop`); ``real_points`` (S, 48, 2) the detector's
+        points in crop pixels.
+    video_fps : float
+    reference_points : (48, 2) float
+        The corpus reference frame's points in crop pixels.
+    phones : (S,) str
+        The phone at each video frame.
+
+    Returns
+    -------
+    dict
+        :func:`talkmesh.report.mouth_metrics.sequence_metrics` figures over the frames with a detected face.
+    """
+    from talkmesh.report.mouth_metrics import sequence_metrics
+
+    found = np.isfinite(real_points).all(axis=(1, 2))
+    picked = nearest_frames(len(crops), speech_fps, frame_times_s(len(real_crops), video_fps))
+    return sequence_metrics(model, crops[picked][found], np.asarray(alpha)[picked][found], real_crops[found],
+                            real_points[found], reference_points, np.asarray(phones)[found])

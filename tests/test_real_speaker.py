@@ -1,0 +1,91 @@
+"""The real-speaker measures: signals at other frame rates, the meshes' lip gap, correlations, lags, tracking."""
+import numpy as np
+import pytest
+
+from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
+from talkmesh.report import real_speaker
+
+
+def test_values_are_taken_at_other_times_by_linear_interpolation():
+    values = np.array([0.0, 10.0, 20.0, 30.0])  # at 10 fps
+    np.testing.assert_allclose(real_speaker.at_times(values, 10.0, [0.0, 0.05, 0.25, 1.0]), [0, 5, 25, 30])
+    assert real_speaker.at_times(np.zeros((4, 3)), 10.0, [0.1, 0.2]).shape == (2, 3)
+
+
+def lip_examples(vertex_count=60):
+    """A neutral, a jaw-open example (lower inner lip 1 cm down) and a smile (no vertical lip motion)."""
+    rng = np.random.default_rng(3)
+    neutral = rng.normal(size=(vertex_count, 3))
+    handles = np.arange(48)
+    jaw, smile = neutral.copy(), neutral.copy()
+    jaw[handles[INNER_LIP_LOWER_MIDDLE], 1] -= 1.0
+    smile[:, 0] *= 1.2
+    return np.stack([neutral, jaw, smile]), handles
+
+
+def test_the_meshes_lip_gap_follows_the_opening_example():
+    examples, handles = lip_examples()
+    weights = np.array([[0, 0.0, 0], [0, 0.5, 0], [0, 1.0, 1.0]])
+    gap = real_speaker.mesh_inner_gap(weights, examples, handles, reference=0)
+    rest = examples[0, handles[INNER_LIP_UPPER_MIDDLE], 1] - examples[0, handles[INNER_LIP_LOWER_MIDDLE], 1]
+    np.testing.assert_allclose(gap - rest, [0.0, 0.5, 1.0])
+
+
+def test_best_lag_finds_a_known_shift_and_correlation_ignores_missing_frames():
+    rng = np.random.default_rng(0)
+    signal = np.convolve(rng.normal(size=80), np.ones(5) / 5, mode="same")
+    later = np.r_[np.zeros(2), signal[:-2]]
+    assert real_speaker.best_lag(later, signal) == 2
+    assert real_speaker.best_lag(signal, later) == -2
+    holed = signal.copy()
+    holed[10:15] = np.nan
+    assert real_speaker.correlation(holed, signal) == pytest.approx(1.0)
+    assert real_speaker.correlation(np.ones(10), signal[:10]) == 0.0
+
+
+def video_points_with_gap(gap_px):
+    """(T, 48, 2) points whose inner-lip middles are ``gap_px`` apart, eyes 60 px apart."""
+    points = np.zeros((len(gap_px), 48, 2))
+    points[:, INNER_LIP_LOWER_MIDDLE, 1] = gap_px
+    points[:, EYE_OUTER_CORNERS[1], 0] = 60.0
+    return points
+
+
+def test_speech_that_opens_with_the_video_correlates_and_a_flat_baseline_does_not():
+    examples, handles = lip_examples()
+    speech_fps, video_fps = 30.0, 25.0
+    t_speech = np.arange(90) / speech_fps
+    opening = np.clip(np.sin(2 * np.pi * 1.3 * t_speech), 0, None)
+    weights = np.zeros((90, 3))
+    weights[:, 1] = opening
+    phones = np.where(opening > 0.2, "AA", "M")
+    t_video = np.arange(75) / video_fps
+    video = video_points_with_gap(8 * np.clip(np.sin(2 * np.pi * 1.3 * t_video), 0, None))
+    corpus = np.zeros((10, 3))  # a corpus that never opens: the mean-viseme baseline stays shut
+    figures = real_speaker.speech_against_video(weights, speech_fps, phones, video, video_fps, examples, handles, 0,
+                                                corpus, np.array(["AA"] * 5 + ["M"] * 5),
+                                                drive_weights=real_speaker.at_times(weights, speech_fps, t_video))
+    assert figures["speech_opening_correlation"] > 0.98 and figures["speech_opening_lag_frames"] == 0
+    assert figures["mean_viseme_opening_correlation"] == 0.0
+    assert figures["drive_opening_correlation"] > 0.98
+    assert figures["speech_vs_drive_weight_correlation"] == pytest.approx(1.0)
+    assert figures["frames"] == 75
+
+
+def test_tracking_is_measured_against_the_detector_in_interocular_percent_without_faceless_frames():
+    detected = video_points_with_gap(np.zeros(4))
+    tracked = detected.copy()
+    tracked[:, :, 0] += 3.0  # 3 px = 5 % of the 60 px between the outer eye corners
+    detected[2] = np.nan
+    figures = real_speaker.tracking_against_landmarks(tracked, detected)
+    assert figures["track_landmark_distance_px"] == pytest.approx(3.0)
+    assert figures["track_landmark_distance_percent_iod"] == pytest.approx(5.0)
+    assert figures["track_landmark_frames"] == 3
+
+
+def test_summary_weights_by_frames_and_keeps_the_worst_sentence():
+    summary = real_speaker.summarize({"a": {"frames": 30, "speech_opening_correlation": 0.9, "x_lag_frames": -1},
+                                      "b": {"frames": 10, "speech_opening_correlation": 0.5, "x_lag_frames": 2}})
+    assert summary["speech_opening_correlation"] == pytest.approx(0.8)
+    assert summary["speech_opening_correlation_worst"] == 0.5
+    assert summary["x_lag_frames_max_abs"] == 2 and summary["frames"] == 40 and summary["sentences"] == 2
