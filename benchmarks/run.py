@@ -1,7 +1,9 @@
 """Run named benchmarks: `python -m benchmarks.run studio meshik ...` (no names: all of them).
 
 Each benchmark is a module of this folder with a ``main()`` that prints its figures and writes
-results/benchmarks/<name>.json.
+results/benchmarks/<name>.json. Two take hours and are best named on their own, in the background:
+``long_corpus`` (the workflow on a 10-minute corpus) and ``speakers`` (the demo on studio seeds 1-5 at 45 s and
+90 s, every figure per speaker with the mean and the worst cell).
 """
 import importlib
 import sys
