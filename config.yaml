@@ -12,7 +12,7 @@ meshes:
   simplify_to: null       # decimate all examples to this many vertices, keeping one connectivity
 
 tracking:
-  points: null       # the 48 points on the corpus reference frame; null uses results/demo/points.json
+  points: null       # the 48 points on the corpus reference frame; null: the demo's, or on a corpus of your own found by the face detector
   corrections: {}    # keyframe corrections per video name: {name: {frame: [[x, y] x 48]}}
   field_of_view_deg: auto  # horizontal field of view of the drive videos' camera, degrees; auto: estimated from the rigid points when the mesh is the filmed face, else an affine camera; null: affine camera
 

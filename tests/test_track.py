@@ -201,16 +201,6 @@ def test_load_points_reads_both_layouts_and_rejects_bad_files(tmp_path):
         point_sets.load_points(tmp_path / "missing.json")
 
 
-def test_automatic_points_without_mediapipe_say_how_to_install_it():
-    try:
-        import mediapipe  # noqa: F401
-        pytest.skip("mediapipe is installed")
-    except ImportError:
-        pass
-    with pytest.raises(InputError, match=r"pip install talkmesh\[mediapipe\]"):
-        landmarks.initial_points_automatic(np.zeros((240, 320, 3), np.uint8))
-
-
 def render_take(rig, seed, count):
     """The first ``count`` frames of a 640x480 studio take of one sentence (BGR), and their true points."""
     from talkmesh.studio import performance
@@ -260,7 +250,6 @@ def test_points_are_looked_for_again_where_their_support_moved_them():
 
 @pytest.mark.data
 def test_automatic_points_on_a_grid_clip_fall_on_the_face_in_feature_order():
-    pytest.importorskip("mediapipe")
     import os
     from pathlib import Path
 

@@ -23,6 +23,25 @@ rule meshik_prepare:
         "../scripts/meshik_prepare.py"
 
 
+rule corpus_points:
+    """The 48 points on a real corpus's first frame, found by the face landmark detector (tracking.points: null)."""
+    input:
+        video=CORPUS_VIDEO,
+    output:
+        "results/corpus/points.json",
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/corpus_points.log",
+    benchmark:
+        "results/benchmarks/corpus_points.tsv"
+    threads: 1
+    resources:
+        mem_mb=1000,
+    script:
+        "../scripts/corpus_points.py"
+
+
 rule track_drive:
     """Track the 48 feature points through a drive video, head motion removed."""
     input:

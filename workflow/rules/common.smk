@@ -112,7 +112,8 @@ def example_inputs(wildcards=None):
     if config["meshes"]["feature_vertices"]:
         inputs["feature_vertices"] = config["meshes"]["feature_vertices"]
     return inputs
-CORPUS_POINTS = config["tracking"]["points"] or f"{DEMO}/points.json"
+# the user's clicks; else the demo's; else found on a real corpus's first frame by the face detector (corpus_points)
+CORPUS_POINTS = config["tracking"]["points"] or (f"{DEMO}/points.json" if USING_DEMO else "results/corpus/points.json")
 
 
 def demo_drive():
