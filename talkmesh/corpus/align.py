@@ -149,7 +149,7 @@ def align(audio_path, transcript=None, textgrid=None):
         words = _recognize(audio_path, pcm)
     else:
         words = _transcript_words(transcript)
-    decoder = _alignment_decoder()
+    decoder = _decoder("align")
     _add_missing_words(decoder, words, transcript if isinstance(transcript, Path) else "the transcript")
     word_frames = _align_words(decoder, pcm, words, audio_path)
     pieces = _cut_at_pauses(word_frames, pcm, round(MAX_PIECE_S * FRAMES_PER_S))
@@ -279,18 +279,42 @@ def _to_pcm(samples):
     return np.clip(np.round(samples * 32767.0 + noise), -32768, 32767).astype(np.int16)
 
 
-def _alignment_decoder():
-    from pocketsphinx import Decoder
+_DECODERS = {}
 
-    return Decoder(samprate=SAMPLE_RATE, loglevel="ERROR", lm=None, bestpath=False,
-                   beam=BEAM, wbeam=BEAM, pbeam=BEAM)
+
+def _decoder(kind):
+    """This process's pocketsphinx decoder of one kind ("align" or "recognize"), loaded on first use.
+
+    Loading the acoustic model, dictionary and language model takes longer than aligning a short utterance,
+    so a process that aligns many (``talkmesh animate --batch``) loads them once. The decoder's cepstral mean,
+    which pocketsphinx updates after every utterance, is set back to the fresh decoder's, so an utterance
+    aligns exactly as in a new process. Words added from espeak-ng stay in the dictionary; a later utterance
+    with the same word would be given the same pronunciation.
+    """
+    if kind not in _DECODERS:
+        from pocketsphinx import Decoder
+
+        if kind == "align":
+            decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR", lm=None, bestpath=False,
+                              beam=BEAM, wbeam=BEAM, pbeam=BEAM)
+        else:
+            decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR")
+        _DECODERS[kind] = decoder
+    else:
+        _DECODERS[kind].reinit_feat()
+    return _DECODERS[kind]
+
+
+def load_decoders(recognition=True):
+    """Load the alignment decoder (and the recognizer) now rather than at the first :func:`align`."""
+    _decoder("align")
+    if recognition:
+        _decoder("recognize")
 
 
 def _recognize(audio_path, pcm):
     """Words recognized with pocketsphinx's bundled US English language model."""
-    from pocketsphinx import Decoder
-
-    decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR")
+    decoder = _decoder("recognize")
     decoder.start_utt()
     decoder.process_raw(pcm.tobytes(), full_utt=True)
     decoder.end_utt()
