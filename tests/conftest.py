@@ -24,10 +24,57 @@ WORKFLOW_RUNS = ("tiny_run", "cluster_run")  # the fixtures below, in the order 
 HELD_OUT = [f"heldout{number:02d}" for number in range(1, yaml.safe_load(TINY.read_text())["demo"]["held_out"] + 1)]
 
 
+# What a test skips with when the real data is not there. Under CI (the CI environment variable set) that is the
+# only skip that passes: any other means an install step is missing, which .ci/run must not leave out.
+NO_DATA = "no real data"
+
+
+def data_folder():
+    """Where the real data is looked for: TALKMESH_DATA, default ../shared/data beside the repository."""
+    return Path(os.environ.get("TALKMESH_DATA", ROOT.parent / "shared" / "data"))
+
+
 def data_root():
-    """The real data folder (TALKMESH_DATA, default ../shared/data), or None when it is not there."""
-    folder = Path(os.environ.get("TALKMESH_DATA", ROOT.parent / "shared" / "data"))
-    return folder if folder.is_dir() else None
+    """The real data folder, or None when it is not there."""
+    return data_folder() if data_folder().is_dir() else None
+
+
+def real_data(*parts):
+    """The path ``parts`` in the real data folder. The test skips when the folder is not there at all, and fails
+    when the folder is there without this path: an incomplete copy of the data is not absent data."""
+    root = data_root()
+    if root is None:
+        pytest.skip(f"{NO_DATA}: {data_folder()} is not there (set TALKMESH_DATA)")
+    path = root.joinpath(*parts)
+    if not path.exists():
+        pytest.fail(f"{path} is not there: the real data in {root} is incomplete")
+    return path
+
+
+def _ci_refuses(report):
+    """Under CI, a skip becomes a failure that gives its reason, unless the real data is not there and the skip
+    says that is why."""
+    if not (os.environ.get("CI") and report.skipped) or hasattr(report, "wasxfail"):
+        return
+    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    if data_root() is None and (NO_DATA in reason or "TALKMESH_DATA" in reason):
+        return
+    report.outcome = "failed"
+    report.longrepr = f"CI allows no skip but for absent real data, and this one says: {reason}"
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    _ci_refuses(report)
+    return report
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_make_collect_report(collector):
+    report = yield
+    _ci_refuses(report)  # a module that skips as a whole (pytest.importorskip at its top)
+    return report
 
 
 def workflow_command(folder, *options):

@@ -2,13 +2,12 @@
 import csv
 import dataclasses
 import logging
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.signal
 import soundfile
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.corpus.align import PHONES, align, boundary_errors_ms, normalize_transcript
@@ -198,16 +197,9 @@ def test_boundary_errors_pair_words_by_index_and_phones_by_edit_distance():
     assert metrics["phone_boundary_error_median_ms"] == pytest.approx(10)
 
 
-def data_folder():
-    folder = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
-    if not folder.is_dir():
-        pytest.skip(f"real data not found at {folder} (set TALKMESH_DATA)")
-    return folder
-
-
 def transcripts(relative_folder):
     """Rows ``(file, transcript)`` of a TRANSCRIPTS.tsv, read when the test runs."""
-    with open(data_folder() / relative_folder / "TRANSCRIPTS.tsv", encoding="utf-8") as table:
+    with open(real_data(relative_folder, "TRANSCRIPTS.tsv"), encoding="utf-8") as table:
         rows = list(csv.reader(table, delimiter="\t"))
     header = rows[0]
     return [(row[0], row[header.index("transcript") if "transcript" in header else 1]) for row in rows[1:]]
@@ -219,6 +211,6 @@ def test_every_real_clip_aligns(relative_folder):
     clips = transcripts(relative_folder)
     assert clips
     for file, transcript in clips:
-        alignment = align(data_folder() / relative_folder / file, transcript)
+        alignment = align(real_data(relative_folder, file), transcript)
         assert_well_formed(alignment)
         assert [word.label for word in alignment.words] == normalize_transcript(transcript), file

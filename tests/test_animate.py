@@ -1,17 +1,12 @@
 """The drive path's solve over a clip: the head's pose in perspective, and the two-pass depth."""
 import numpy as np
+from helpers.meshes import prepared_rig
 from scipy.spatial.transform import Rotation
 
 from talkmesh.core.features import FEATURE_INDEX
 from talkmesh.meshik import animate as animation
 from talkmesh.meshik.constraints import camera_matrix
 from talkmesh.report.metrics import face_width, lip_vertex_error
-
-
-def prepared_rig(rig):
-    """The rig as meshik_prepare writes it: its neutral and shapes, faces, feature vertices."""
-    return {"vertices": np.concatenate([rig.neutral[None], rig.pose_sequence(np.eye(len(rig.shapes)))]),
-            "faces": np.asarray(rig.faces, np.int64), "handles": np.asarray(rig.feature_vertices), "reference": 0}
 
 
 def test_a_jaw_opening_filmed_in_perspective_is_solved_better_with_the_camera_than_with_an_affine_one(rig, monkeypatch, tmp_path):

@@ -1,15 +1,12 @@
 """Audio reading (formats, rates, channels, bit depths), writing, extraction from video, and bad input."""
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 import soundfile
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.io import audio, video
-
-DATA = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 
 
 def tone(duration_s, rate, channels=1, frequency=440.0, amplitude=0.3):
@@ -101,9 +98,8 @@ def test_extract_audio_from_video_and_refuse_video_without_sound(tmp_path):
 
 @pytest.mark.data
 def test_every_speech_file_of_the_data_reads():
-    files = sorted(p for p in (DATA / "speech").rglob("*") if p.suffix in (".wav", ".flac"))
-    if not files:
-        pytest.skip(f"no speech data in {DATA}")
+    files = sorted(p for p in real_data("speech").rglob("*") if p.suffix in (".wav", ".flac"))
+    assert files, "no .wav or .flac in the real data's speech/"
     for path in files:
         samples, rate = audio.read_audio(path)
         assert rate == 16000 and len(samples) > 8000 and np.abs(samples).max() > 0.01, path
@@ -112,9 +108,8 @@ def test_every_speech_file_of_the_data_reads():
 
 @pytest.mark.data
 def test_grid_clips_audio_reads():
-    files = sorted((DATA / "video" / "grid").glob("*.mpg"))
-    if not files:
-        pytest.skip(f"no GRID clips in {DATA}")
+    files = sorted(real_data("video", "grid").glob("*.mpg"))
+    assert files, "no GRID clips (.mpg) in the real data's video/grid/"
     for path in files:
         samples, rate = audio.read_audio(path)
         assert rate == 16000 and len(samples) / rate == pytest.approx(3.0, abs=0.05), path

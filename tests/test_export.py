@@ -1,7 +1,6 @@
 """Blendshape-weight fitting, ARKit CSV curves and the phoneme/viseme timeline."""
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +20,6 @@ from talkmesh.export.blendshapes import blendshape_basis, fit_blend_weights, sum
 from talkmesh.export.timeline import ARPABET_TO_VISEME, VISEMES, build_timeline, write_timeline
 from talkmesh.io.ply import write_ply
 from talkmesh.io.textgrid import Alignment, Segment, read_textgrid
-
-TINY = Path("/tmp/tiny2/results")
 
 
 def random_basis(seed=0, vertex_count=300, shape_count=8):
@@ -216,14 +213,12 @@ def test_timeline_names_an_unknown_phone():
     assert build_timeline(alignment, viseme_of=lambda phone: "sil")["visemes"][0]["label"] == "sil"
 
 
-@pytest.mark.skipif(not (TINY / "speech" / "heldout01" / "alignment.TextGrid").is_file(),
-                    reason="no worked example in /tmp/tiny2")
-def test_worked_example_timeline_and_csv(tmp_path):
-    alignment = read_textgrid(TINY / "speech" / "heldout01" / "alignment.TextGrid")
+def test_worked_example_timeline_and_csv(tiny_run, tmp_path):
+    alignment = read_textgrid(tiny_run / "speech" / "heldout01" / "alignment.TextGrid")
     timeline = write_timeline(tmp_path / "t.tsv", tmp_path / "t.json", alignment)
     assert {item["label"] for item in timeline["visemes"]} <= set(VISEMES)
     assert timeline["visemes"][-1]["end_s"] == pytest.approx(alignment.duration_s)
-    with np.load(TINY / "meshik" / "examples.npz") as archive:
+    with np.load(tiny_run / "meshik" / "examples.npz") as archive:
         names = [str(name) for name in archive["names"] if name != "neutral"]
     assert write_arkit_csv(tmp_path / "take.csv", np.zeros((3, len(names))), names, 30000 / 1001) >= 40
 

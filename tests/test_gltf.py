@@ -1,18 +1,12 @@
 """glTF export: morph targets and a weights animation, read back with pygltflib, checked by the Khronos validator."""
-from pathlib import Path
-
 import numpy as np
+import pygltflib
 import pytest
 
-pytest.importorskip("pygltflib", reason="pygltflib is not installed (pip install pygltflib==1.16.5)")
+from talkmesh.core.errors import InputError
+from talkmesh.export.blendshapes import export_glb, load_blendshape_basis
+from talkmesh.io.gltf import find_validator, read_glb, validate_glb, vertex_normals, write_glb
 
-import pygltflib  # noqa: E402
-
-from talkmesh.core.errors import InputError  # noqa: E402
-from talkmesh.export.blendshapes import export_glb, load_blendshape_basis  # noqa: E402
-from talkmesh.io.gltf import find_validator, read_glb, validate_glb, vertex_normals, write_glb  # noqa: E402
-
-TINY = Path("/tmp/tiny2/results")
 needs_validator = pytest.mark.skipif(
     find_validator() is None,
     reason="the Khronos glTF-Validator needs Node.js and `npm install gltf-validator` in tools/")
@@ -124,16 +118,15 @@ def test_export_glb_fits_a_folder_and_saves_the_weights(tmp_path):
     assert read_glb(tmp_path / "face.glb")["target_names"] == names
 
 
-@pytest.mark.skipif(not (TINY / "meshik" / "examples.npz").is_file(), reason="no worked example in /tmp/tiny2")
 @needs_validator
-def test_worked_example_glb_is_valid_and_within_its_fit_error(tmp_path):
-    folder = TINY / "drive" / "heldout01" / "meshes"
+def test_worked_example_glb_is_valid_and_within_its_fit_error(tiny_run, tmp_path):
+    folder = tiny_run / "drive" / "heldout01" / "meshes"
     path = tmp_path / "heldout01.glb"
-    figures = export_glb(path, folder, TINY / "meshik" / "examples.npz", 30000 / 1001,
+    figures = export_glb(path, folder, tiny_run / "meshik" / "examples.npz", 30000 / 1001,
                          weights_path=tmp_path / "weights.npz")
     report = validate_glb(path)
     assert report["numErrors"] == 0, report["messages"]
-    basis = load_blendshape_basis(TINY / "meshik" / "examples.npz")
+    basis = load_blendshape_basis(tiny_run / "meshik" / "examples.npz")
     back = read_glb(path)
     assert back["target_names"] == list(basis.names)
     from talkmesh.io.usd import read_mesh_frame

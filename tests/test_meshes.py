@@ -1,10 +1,11 @@
 """Example-mesh sets: loading, the checks at the door, and simplification with one shared connectivity."""
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import real_data
+from helpers.meshes import wavy_grid
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.obj import read_obj, write_obj
@@ -21,22 +22,6 @@ from talkmesh.meshik.examples import (
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 ICT_FACE_VERTICES = 9409  # the ICT Face Model's face area is vertices 0..9408
-
-
-def data_folder():
-    """Real data: TALKMESH_DATA, else ../shared/data beside the repository, else None."""
-    folder = Path(os.environ.get("TALKMESH_DATA", REPOSITORY.parent / "shared" / "data"))
-    return folder if folder.is_dir() else None
-
-
-def wavy_grid(columns=24, rows=20):
-    """A bumpy rectangular sheet: (columns * rows, 3) vertices and its triangles."""
-    x, y = np.meshgrid(np.linspace(0, 1.2, columns), np.linspace(0, 1, rows), indexing="ij")
-    vertices = np.column_stack([x.ravel(), y.ravel(), 0.1 * np.sin(5 * x.ravel()) * np.cos(4 * y.ravel())])
-    ids = np.arange(columns * rows).reshape(columns, rows)
-    corner, right, far, up = ids[:-1, :-1].ravel(), ids[1:, :-1].ravel(), ids[1:, 1:].ravel(), ids[:-1, 1:].ravel()
-    faces = np.concatenate([np.column_stack([corner, right, far]), np.column_stack([corner, far, up])])
-    return vertices, faces
 
 
 def write_example_folder(folder, count=3):
@@ -150,10 +135,7 @@ def test_simplify_examples_keeps_a_vertex_subset_shared_by_all_examples():
 
 @pytest.mark.data
 def test_ict_face_area_simplifies_to_3200_vertices_with_shared_connectivity():
-    folder = data_folder()
-    if folder is None:
-        pytest.skip("real data not found (set TALKMESH_DATA)")
-    ict = folder / "meshes" / "ict-facekit"
+    ict = real_data("meshes", "ict-facekit")
     names = ["generic_neutral_mesh", "jawOpen", "mouthSmile_L"]
     paths = [ict / "generic_neutral_mesh.obj", ict / "expressions" / "jawOpen.obj",
              ict / "expressions" / "mouthSmile_L.obj"]

@@ -2,42 +2,13 @@
 and the errors users meet."""
 import numpy as np
 import pytest
-from test_meshes import wavy_grid
+from helpers.meshes import EXAMPLES, FACES, HANDLES, VERTICES, bend
 
 from talkmesh.core.errors import InputError
 from talkmesh.meshik.baselines import harmonic_deform, linear_blend
 from talkmesh.meshik.solver import MeshIK
 
-VERTICES, FACES = wavy_grid()
 SIZE = np.linalg.norm(np.ptp(VERTICES, axis=0))
-# Handles: the clamped left edge's ends, points along the middle and the free right edge.
-HANDLES = np.array([0, 19, 150, 169, 250, 269, 330, 349, 410, 429, 460, 470, 479])
-
-
-def bend(vertices, angle, start=0.4, length=0.8):
-    """Roll the part of the sheet right of ``start`` around an axis parallel to y, by ``angle`` radians."""
-    curvature = angle / length
-    arc = np.clip(vertices[:, 0] - start, 0, length)
-    beyond = vertices[:, 0] - start - arc
-    theta = curvature * arc
-    radius = 1 / curvature - vertices[:, 2]
-    bent = vertices.copy()
-    bent[:, 0] = np.where(arc > 0, start + radius * np.sin(theta) + beyond * np.cos(theta), vertices[:, 0])
-    bent[:, 2] = np.where(arc > 0, 1 / curvature - radius * np.cos(theta) + beyond * np.sin(theta), vertices[:, 2])
-    return bent
-
-
-def bulge(vertices):
-    """A depth bulge that comes with an in-plane stretch, so x and y tell how far it went."""
-    x, y = vertices[:, 0], vertices[:, 1]
-    return vertices + np.column_stack([0.15 * x * (1.2 - x), 0 * x, 0.3 * np.sin(np.pi * x / 1.2) * np.sin(np.pi * y)])
-
-
-def stretch(vertices):
-    return vertices * [1.0, 1.3, 1.0]
-
-
-EXAMPLES = [VERTICES, bend(VERTICES, 1.2), bulge(VERTICES), stretch(VERTICES)]
 
 
 def max_error(vertices, truth):

@@ -7,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from test_meshik import EXAMPLES, FACES, HANDLES, VERTICES  # noqa: E402
+from helpers.meshes import EXAMPLES, FACES, HANDLES, VERTICES  # noqa: E402
 
 from benchmarks.meshik_loo import Case, leave_one_out, lip_ratios, noise_study, per_expression_lip_ratios, summarize  # noqa: E402
 

@@ -1,10 +1,10 @@
 """A real ARKit-named blendshape set as the studio rig: file finding, frame and units, and the ICT Face Model."""
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_INDEX
@@ -24,7 +24,6 @@ from talkmesh.studio.real_rig import (
 from talkmesh.studio.render import rasterize
 
 ROOT = Path(__file__).resolve().parents[1]
-ICT = Path(os.environ.get("TALKMESH_DATA", ROOT.parent / "shared" / "data")) / "meshes" / "ict-facekit"
 
 
 def _write_blendshape_folder(rig, folder, names, scale=1.0, flip_y=False):
@@ -97,9 +96,7 @@ def test_make_rig_without_folder_is_the_procedural_rig(rig):
 
 @pytest.fixture(scope="module")
 def ict_rig():
-    if not (ICT / "generic_neutral_mesh.obj").is_file():
-        pytest.skip(f"the ICT Face Model is not in {ICT} (set TALKMESH_DATA)")
-    return make_rig(0, ICT)
+    return make_rig(0, real_data("meshes", "ict-facekit"))
 
 
 def _weights(rig, **named):

@@ -2,6 +2,7 @@
 trained on the corpus frames' weights, synthesized for new phones and blended into meshes."""
 import numpy as np
 import pytest
+from helpers.meshes import prepared_rig
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.ply import read_ply
@@ -91,8 +92,6 @@ def test_a_model_of_other_examples_or_an_empty_utterance_is_refused(trained):
 
 
 def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig):
-    from test_animate import prepared_rig
-
     prepared = prepared_rig(rig)
     names = ["neutral", *rig.shape_names]
     upper = {name for name, flag in zip(names, upper_face_examples(prepared)) if flag}

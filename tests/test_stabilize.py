@@ -1,10 +1,9 @@
 """Perspective normalization: homography fitting, head masks, motion estimation and jitter, synthetic and GRID."""
-import os
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.corpus import face_regions, stabilize
@@ -252,18 +251,9 @@ def test_mouth_box_is_the_lower_face_and_crops_inside_the_image():
 # GRID data
 
 
-def data_root():
-    root = os.environ.get("TALKMESH_DATA")
-    path = Path(root) if root else Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    if not (path / "video" / "grid").is_dir():
-        pytest.skip(f"no GRID clips under {path} (set TALKMESH_DATA)")
-    return path
-
-
 def grid_clips():
-    clips = sorted((data_root() / "video" / "grid").glob("*.mpg"))
-    if not clips:
-        pytest.skip("no GRID clips")
+    clips = sorted(real_data("video", "grid").glob("*.mpg"))
+    assert clips, "no GRID clips (.mpg) in the real data's video/grid/"
     return clips
 
 

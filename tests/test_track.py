@@ -5,6 +5,7 @@ import json
 import cv2
 import numpy as np
 import pytest
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_INDEX, INNER_LIP
@@ -250,16 +251,9 @@ def test_points_are_looked_for_again_where_their_support_moved_them():
 
 @pytest.mark.data
 def test_automatic_points_on_a_grid_clip_fall_on_the_face_in_feature_order():
-    import os
-    from pathlib import Path
-
     from talkmesh.io.video import VideoReader
 
-    clip = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[2] / "shared" / "data")) / \
-        "video" / "grid" / "bbaf2n.mpg"
-    if not clip.is_file():
-        pytest.skip("no real data")
-    frame = next(iter(VideoReader(clip)))[2]
+    frame = next(iter(VideoReader(real_data("video", "grid", "bbaf2n.mpg"))))[2]
     points = landmarks.initial_points_automatic(frame)
     name = FEATURE_INDEX
     assert points.shape == (48, 2)

@@ -1,21 +1,16 @@
 """USD export: time-sampled points at the video rate, stage metadata, audio prim, USD's own validation."""
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 import pytest
+from pxr import Usd, UsdGeom, UsdMedia
 
-pytest.importorskip("pxr", reason="usd-core is not installed (pip install usd-core==26.11)")
-
-from pxr import Usd, UsdGeom, UsdMedia  # noqa: E402
-
-from talkmesh.core.errors import InputError  # noqa: E402
-from talkmesh.io.audio import write_wav  # noqa: E402
-from talkmesh.io.ply import read_ply, write_ply  # noqa: E402
-from talkmesh.io.usd import iterate_mesh_frames, read_mesh_frame, read_usd_points, validate_usd, write_usd  # noqa: E402
+from talkmesh.core.errors import InputError
+from talkmesh.io.audio import write_wav
+from talkmesh.io.ply import read_ply, write_ply
+from talkmesh.io.usd import iterate_mesh_frames, read_mesh_frame, read_usd_points, validate_usd, write_usd
 
 FPS = Fraction(30000, 1001)
-TINY = Path("/tmp/tiny2/results")
 
 
 def grid_mesh(columns=12, rows=9):
@@ -164,11 +159,10 @@ def test_fast_frame_reader_matches_read_ply(animation, tmp_path):
     assert read_mesh_frame(ascii_ply)[1].tolist() == [[0, 1, 2], [0, 2, 3]]
 
 
-@pytest.mark.skipif(not (TINY / "drive" / "heldout01" / "meshes").is_dir(), reason="no worked example in /tmp/tiny2")
-def test_worked_example_exports_a_valid_stage(tmp_path):
-    folder = TINY / "drive" / "heldout01" / "meshes"
+def test_worked_example_exports_a_valid_stage(tiny_run, tmp_path):
+    folder = tiny_run / "drive" / "heldout01" / "meshes"
     _, faces = read_ply(folder / "000000.ply")
     path = tmp_path / "heldout01.usdc"
-    count = write_usd(path, folder, faces, FPS, audio_path=TINY / "demo" / "heldout" / "heldout01" / "audio.wav")
+    count = write_usd(path, folder, faces, FPS, audio_path=tiny_run / "demo" / "heldout" / "heldout01" / "audio.wav")
     assert count == len(list(folder.glob("*.ply")))
     assert [issue for issue in validate_usd(path) if issue[0] == "Error"] == []

@@ -1,16 +1,13 @@
 """Video reading and writing: round trips, exact frame rates, muxing with A/V sync, determinism, bad input."""
-import os
 from fractions import Fraction
-from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.io import audio, video
-
-DATA = Path(os.environ.get("TALKMESH_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 
 
 def moving_frames(count, size=(160, 120), seed=0):
@@ -134,9 +131,8 @@ def test_frame_rates_are_exact():
 
 @pytest.mark.data
 def test_every_grid_clip_reads_with_its_audio():
-    files = sorted((DATA / "video" / "grid").glob("*.mpg"))
-    if not files:
-        pytest.skip(f"no GRID clips in {DATA}")
+    files = sorted(real_data("video", "grid").glob("*.mpg"))
+    assert files, "no GRID clips (.mpg) in the real data's video/grid/"
     for path in files:
         reader = video.VideoReader(path)
         assert (reader.frame_count, reader.fps, reader.size) == (75, 25.0, (360, 288)), path
