@@ -18,6 +18,8 @@ data), never from one below (nearer the workflow). ``tests/test_layout.py`` chec
 - ``talkmesh.export``: blendshape fits and glTF, ARKit and Live Link curves, the timeline, Blender.
 - ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, renderer, film, truth).
 - ``talkmesh.report``: measures against the demo truth, figures and the preview video.
+- ``talkmesh.stages``: one module per workflow rules file, the rules' work, the rule to rerun for a stale file and
+  each rule's library-code digest; the only package that names a rule.
 """
 from talkmesh.core.errors import InputError
 

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from talkmesh.core.errors import InputError
 from talkmesh.io import exr
 
-RERUN = "rerun the flow rule: snakemake --forcerun flow"
+RERUN = "rebuild the flows"
 
 
 def random_flow(seed, shape=(24, 32)):
@@ -58,6 +58,7 @@ def assert_names_file_and_rerun(error, path):
     message = str(error.value)
     assert str(path) in message
     assert RERUN in message
+    assert error.value.stale == str(path)
 
 
 def test_corrupt_pixels_are_caught_by_the_checksum(tmp_path):
@@ -105,7 +106,7 @@ def test_non_exr_and_missing_files_raise_input_error(tmp_path):
 def test_error_without_producer_still_says_what_to_do(tmp_path):
     path = tmp_path / "flow.exr"
     path.write_bytes(b"\x76\x2f\x31\x01" + bytes(40))
-    with pytest.raises(InputError, match="rerun the rule that wrote it"):
+    with pytest.raises(InputError, match="delete the file and rebuild it"):
         exr.read_flow(path)
 
 

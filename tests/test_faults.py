@@ -187,11 +187,14 @@ def truncate(path):
 ])
 def test_a_corrupt_cache_file_is_detected_on_read_and_names_the_rule_to_rerun(tiny_run, tmp_path, damage, cached,
                                                                                reader, rule):
+    """The library names the file and marks it stale; the stage layer adds the rule that writes it."""
     from talkmesh.corpus import digitize
     from talkmesh.meshik import animate
     from talkmesh.mmm import morphable, synthesis
+    from talkmesh.stages import rerun_hint
 
-    path = tmp_path / Path(cached).name
+    path = tmp_path / "results" / cached
+    path.parent.mkdir(parents=True)
     shutil.copy(tiny_run / cached, path)
     damage(path)
     readers = {"flows": lambda: digitize.read_flows([path]), "mmm_model": lambda: morphable.load_model(path),
@@ -199,7 +202,11 @@ def test_a_corrupt_cache_file_is_detected_on_read_and_names_the_rule_to_rerun(ti
     with pytest.raises(InputError) as error:
         readers[reader]()
     message = str(error.value)
-    assert str(path) in message and f"--forcerun {rule}" in message
+    assert str(path) in message and error.value.stale == str(path) and "forcerun" not in message
+    with pytest.raises(InputError) as error, rerun_hint():
+        readers[reader]()
+    message = str(error.value)
+    assert str(path) in message and message.endswith(f"snakemake --forcerun {rule}")
 
 
 def test_a_corrupt_cache_file_fails_the_job_that_reads_it_with_the_rule_to_rerun(repo_root, run_copy):

@@ -6,8 +6,18 @@ from helpers.meshes import prepared_rig
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.ply import read_ply
-from talkmesh.meshik.animate import blend_examples, upper_face_examples, write_blended_meshes
-from talkmesh.mmm import paste, synthesis
+from talkmesh.io.records import read_npz
+from talkmesh.io.textgrid import read_frame_labels
+from talkmesh.meshik.animate import blend_examples
+from talkmesh.meshik.speech import (
+    blend_meshes,
+    read_phoneme_models,
+    synthesize_weights,
+    upper_face_examples,
+    with_background_upper_face,
+    write_blended_meshes,
+)
+from talkmesh.mmm import phones, synthesis
 
 # example weights of each phone's pose over four examples (0 is the neutral): what the corpus animation shows
 TARGETS = {"SIL": [1.0, 0.0, 0.0, 0.0], "M": [0.6, 0.4, 0.0, 0.0], "AA": [0.1, 0.0, 0.9, 0.0],
@@ -34,6 +44,10 @@ def corpus(seed=0, sentences=15):
     return np.array(labels), weights + rng.normal(scale=0.01, size=weights.shape)
 
 
+def trained_models(folder):
+    return read_phoneme_models(read_npz(folder / "model.npz"), folder / "model.npz")
+
+
 @pytest.fixture()
 def trained(tmp_path):
     labels, weights = corpus()
@@ -48,7 +62,7 @@ def test_weights_synthesized_from_phones_reach_each_long_phone_s_pose(trained):
     assert figures["trajectory_test_nrmse_trained"] <= figures["trajectory_test_nrmse_untrained"]
     phones = [("SIL", 6), ("AA", 12), ("M", 10), ("UW", 12), ("SIL", 6)]
     write_labels(folder / "utterance.tsv", [phone for phone, frames in phones for _ in range(frames)])
-    weights = synthesis.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 4)
+    weights = synthesize_weights(trained_models(folder), read_frame_labels(folder / "utterance.tsv"), 4)
     assert weights.shape == (46, 4)
     start = 0
     for phone, frames in phones:
@@ -62,8 +76,11 @@ def test_blended_meshes_are_the_examples_weighted_one_file_per_frame(tmp_path):
     vertices = rng.normal(size=(4, 5, 3))
     prepared = {"vertices": vertices, "faces": np.array([[0, 1, 2], [2, 3, 4]]), "reference": 0}
     weights = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.4, 0.3, 0.2, 0.1]])
-    write_blended_meshes(prepared, weights, tmp_path / "meshes")
+    written = write_blended_meshes(prepared, weights, tmp_path / "meshes")
     meshes = [read_ply(path)[0] for path in sorted((tmp_path / "meshes").glob("*.ply"))]
+    np.testing.assert_array_equal(written, blend_meshes(prepared, weights))
+    np.testing.assert_allclose(written[2], blend_examples(vertices[0], vertices - vertices[0], weights[2]),
+                               rtol=0, atol=1e-12)  # all frames in one product, as one frame's blend
     assert len(meshes) == 3
     np.testing.assert_allclose(meshes[0], vertices[0], atol=1e-6)
     np.testing.assert_allclose(meshes[1], vertices[2], atol=1e-6)
@@ -83,12 +100,11 @@ def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_mod
 
 def test_a_model_of_other_examples_or_an_empty_utterance_is_refused(trained):
     folder, _ = trained
-    write_labels(folder / "utterance.tsv", ["SIL"] * 5)
-    with pytest.raises(InputError, match=r"model\.npz.*4 example weights.*5.*meshik_corpus"):
-        synthesis.synthesize_weights(folder / "model.npz", folder / "utterance.tsv", 5)
-    write_labels(folder / "empty.tsv", [])
-    with pytest.raises(InputError, match=r"empty\.tsv.*zero length"):
-        synthesis.synthesize_weights(folder / "model.npz", folder / "empty.tsv", 4)
+    models = trained_models(folder)
+    with pytest.raises(InputError, match=r"model\.npz: models 4 example weights, the examples are 5"):
+        synthesize_weights(models, ["SIL"] * 5, 5, where=folder / "model.npz")
+    with pytest.raises(InputError, match=r"zero length"):
+        synthesize_weights(models, [], 4)
 
 
 def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig):
@@ -103,9 +119,8 @@ def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig
     blink = names.index("eyeBlink_L")
     corpus_weights[22:25, blink] = 1.0
     speech_weights = np.full((8, len(names)), 0.1)
-    mixed = synthesis.with_background_upper_face(speech_weights, upper_face_examples(prepared), corpus_weights,
-                                              corpus_labels)
-    picks = paste.background_frames(corpus_labels, 8)
+    mixed = with_background_upper_face(speech_weights, upper_face_examples(prepared), corpus_weights, corpus_labels)
+    picks = phones.background_frames(corpus_labels, 8)
     np.testing.assert_array_equal(mixed[:, blink], corpus_weights[picks, blink])
     assert mixed[:, blink].max() == 1.0  # the silence starts at frame 20: its blink at 22-24 is behind frames 2-4
     lower = ~upper_face_examples(prepared)

@@ -139,6 +139,5 @@ def flow_chunk(mouth_path, chunk, chunks, out_path, method="dis_medium"):
 
 def read_flows(chunk_paths):
     """All flows of the corpus from its chunk files, in frame order. (T, h, w, 2) float32"""
-    parts = [exr.read_flow_chunk(path, producer="rerun the flow rule: snakemake --forcerun flow")
-             for path in chunk_paths]
+    parts = [exr.read_flow_chunk(path, producer=exr.FLOW_FIX) for path in chunk_paths]
     return np.concatenate([flows for _, flows in parts])

@@ -75,7 +75,8 @@ def load_blendshape_basis(path):
         with np.load(path) as archive:
             return blendshape_basis(archive["names"], archive["vertices"], archive["faces"], archive["reference"])
     except (OSError, KeyError, ValueError) as error:
-        raise InputError(path, f"is not a prepared example set ({error})", "rerun the meshik_prepare rule") from None
+        raise InputError(path, f"is not a prepared example set ({error})", "prepare the example meshes again",
+                         stale=path) from None
 
 
 FIT_ERROR_DTYPE = np.dtype([("max", np.float64), ("mean", np.float64)])

@@ -38,6 +38,8 @@ from talkmesh.io.atomic import atomic_path
 log = logging.getLogger("talkmesh")
 
 COMPRESSIONS = {"zstd": OpenEXR.ZSTD_COMPRESSION, "zip": OpenEXR.ZIP_COMPRESSION}
+# what to do about a bad chunk file of the corpus flows
+FLOW_FIX = "rebuild the flow chunks from the mouth video"
 _EXR_MAGIC = b"\x76\x2f\x31\x01"
 _CHECKSUM = "talkmesh_crc32"
 _CHUNK_KEYS = ("frame", "chunk_start", "chunk_frames")
@@ -71,8 +73,8 @@ def read_flow(path, producer=None):
     ----------
     path : str or Path
     producer : str, optional
-        What to do when the file is bad, for the error message, for example
-        ``"rerun the flow rule: snakemake --forcerun flow"``.
+        What to do when the file is bad, for the error message, for example ``"rebuild the flows"``; the
+        error marks the file stale (`InputError.stale`), so the workflow layer adds the rule to rerun.
 
     Returns
     -------
@@ -244,7 +246,7 @@ def _part_contents(path, part, producer):
 
 
 def _bad_file(path, problem, producer):
-    return InputError(path, problem, producer or "delete the file and rerun the rule that wrote it")
+    return InputError(path, problem, producer or "delete the file and rebuild it", stale=path)
 
 
 class FlowSource:
@@ -264,7 +266,7 @@ class FlowSource:
             self.array, self.paths = None, [Path(p) for p in flows]
             starts, count = [], 0
             for path in self.paths:
-                attributes = exr.read_attributes(path, producer="rerun the flow rule: snakemake --forcerun flow")
+                attributes = exr.read_attributes(path, producer=FLOW_FIX)
                 starts.append(int(attributes["chunk_start"]))
                 count = max(count, int(attributes["chunk_start"]) + int(attributes["chunk_frames"]))
             order = np.argsort(starts)
@@ -296,6 +298,6 @@ class FlowSource:
 
     def _chunk(self, number):
         if self._cached[0] != number:
-            frames, flows = exr.read_flow_chunk(self.paths[number], producer="rerun the flow rule: snakemake --forcerun flow")
+            frames, flows = exr.read_flow_chunk(self.paths[number], producer=FLOW_FIX)
             self._cached = (number, flows)
         return self._cached[1]

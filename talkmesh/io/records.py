@@ -2,7 +2,7 @@
 
 Numpy archives are written reproducibly (the same arrays give the same bytes: every member carries one fixed
 zip timestamp, where ``np.savez`` stamps the time of writing) and read back checked (`read_npz`: a truncated
-or damaged archive is an `InputError` that names the file and the rule to rerun, where ``np.load`` fails
+or damaged archive is an `InputError` that names the file and marks it stale, where ``np.load`` fails
 with a zip error or, for a damaged member read in part, not at all).
 """
 import json
@@ -51,8 +51,8 @@ def read_npz(path, producer=None, keys=None):
     ----------
     path : str or Path
     producer : str, optional
-        What to do when the file is bad, for the message, for example
-        ``"rerun the rule that wrote it: snakemake --forcerun mmm_build"``.
+        What to do when the file is bad, for the message, for example ``"rebuild the morphable model"``;
+        the error marks the file stale (`InputError.stale`), so the workflow layer adds the rule to rerun.
     keys : sequence of str, optional
         The arrays to read (all by default); a missing one is an error too.
 
@@ -65,17 +65,19 @@ def read_npz(path, producer=None, keys=None):
     InputError
         If the file is missing, not a numpy archive, truncated, corrupt, or lacks a key.
     """
-    fix = producer or "delete the file and rerun the rule that wrote it"
+    fix = producer or "delete the file and rebuild it"
     try:
         with np.load(path, allow_pickle=False) as archive:
             missing = [key for key in keys or () if key not in archive.files]
             if missing:
-                raise InputError(path, f"has no array {missing[0]!r} (it has {', '.join(archive.files)})", fix)
+                raise InputError(path, f"has no array {missing[0]!r} (it has {', '.join(archive.files)})", fix,
+                                 stale=path)
             # reading a member whole makes zipfile check its CRC-32
             return {key: archive[key] for key in (keys or archive.files)}
     except InputError:
         raise
     except FileNotFoundError:
-        raise InputError(path, "does not exist", fix) from None
+        raise InputError(path, "does not exist", fix, stale=path) from None
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as error:
-        raise InputError(path, f"is truncated or corrupt ({type(error).__name__}: {error})", fix) from None
+        raise InputError(path, f"is truncated or corrupt ({type(error).__name__}: {error})", fix,
+                         stale=path) from None

@@ -52,8 +52,8 @@ def prepare_examples(source, feature_vertices_path, out_path, reference=None, si
 
 
 def load_prepared(path):
-    """The arrays :func:`prepare_examples` wrote, checked (a damaged file names the rule to rerun)."""
-    return read_npz(path, "rerun the meshik_prepare rule: snakemake --forcerun meshik_prepare")
+    """The arrays :func:`prepare_examples` wrote, checked (a damaged file is stale, to be prepared again)."""
+    return read_npz(path, "prepare the example meshes again")
 
 
 def choose_neutral_frame(points, closed_fraction=0.05):
@@ -121,7 +121,8 @@ def animate(prepared, points, out_folder, space="linear", constraint_weight=None
     """
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 3 or points.shape[1:] != (48, 2) or not np.isfinite(points).all():
-        raise InputError(where, f"must be finite (T, 48, 2) points, got {points.shape}", "rerun the track rule")
+        raise InputError(where, f"must be finite (T, 48, 2) points, got {points.shape}", "track the video again",
+                         stale=where)
     vertices, faces, handles = prepared["vertices"], prepared["faces"], prepared["handles"]
     reference = int(prepared["reference"])
     solved, solved_faces, solved_handles = _handle_components(len(vertices[0]), faces, handles)

@@ -172,17 +172,17 @@ def load_model(path):
     """
     path = Path(path)
     names = [field.name for field in dataclasses.fields(MorphableModel) if field.name != "info"]
-    # every member read whole, so its CRC is checked: a damaged model names the rule that rebuilds it
-    archive = read_npz(path, "rerun the mmm_build rule: snakemake --forcerun mmm_build")
+    # every member read whole, so its CRC is checked: a damaged model is stale, to be built again
+    archive = read_npz(path, "rebuild the morphable model")
     missing = [name for name in names + ["info_json"] if name not in archive]
     if missing:
         raise InputError(path, f"is not an MMM model (missing {', '.join(missing)})",
-                         "rerun the mmm_build rule to write it")
+                         "rebuild the morphable model", stale=path)
     values = {name: archive[name] for name in names}
     info = json.loads(str(archive["info_json"]))
     if info.get("format") != MODEL_FORMAT:
         raise InputError(path, f"has model format {info.get('format')!r}, this code reads {MODEL_FORMAT!r}",
-                         "rerun the mmm_build rule")
+                         "rebuild the morphable model with this code", stale=path)
     return MorphableModel(**values, info=info)
 
 
@@ -271,7 +271,8 @@ def build_model(mouth_frames, flows, n_prototypes=46, train_frames=None, mouth_b
         raise InputError("mmm.prototypes", f"is {n_prototypes}", "use at least 2 prototypes (46 in the paper)")
     if flow_source.frame_count != frames.frame_count:
         raise InputError(frames.name, f"has {frames.frame_count} frames but there are flows for "
-                                      f"{flow_source.frame_count}", "rerun the flow rule on this mouth video")
+                                      f"{flow_source.frame_count}", "rebuild the flows from this mouth video",
+                         stale=flow_source.paths[0] if flow_source.paths else None)
     train = _train_mask(train_frames, frames.frame_count)
     train[0] = True  # the reference is the flows' origin; it is always part of the model
     if train.sum() < MIN_FRAMES_PER_PROTOTYPE * n_prototypes:
@@ -313,7 +314,8 @@ def build_model(mouth_frames, flows, n_prototypes=46, train_frames=None, mouth_b
     height, width = reference.shape[:2]
     if flow_source[0].shape[:2] != (height, width):
         raise InputError("flows", f"are {flow_source[0].shape[1]}x{flow_source[0].shape[0]}, the mouth crops "
-                                  f"{width}x{height}", "rerun the flow rule on this mouth video")
+                                  f"{width}x{height}", "rebuild the flows from this mouth video",
+                         stale=flow_source.paths[0] if flow_source.paths else None)
     mask = mouth_mask((width, height))
     prototype_flows, kinds, errors = [np.zeros((height, width, 2), np.float32)], ["reference"], [0.0]
     progress = Progress("mmm build: prototype flows", len(prototype_frames) - 1)

@@ -33,7 +33,7 @@ def analyze_chunk(model_path, mouth_path, flow_paths, chunk, chunks, out_path, p
 
 def read_analysis(chunk_paths):
     """All corpus frames' parameters (T, d) and PSNR (T,), in frame order."""
-    parts = [read_npz(path, "rerun the mmm_analyze rule: snakemake --forcerun mmm_analyze") for path in chunk_paths]
+    parts = [read_npz(path, "rebuild this analysis chunk") for path in chunk_paths]
     order = np.argsort(np.concatenate([part["frames"] for part in parts]))
     parameters = np.concatenate([part["parameters"] for part in parts])[order]
     psnr = np.concatenate([part["psnr_db"] for part in parts])[order]
@@ -158,7 +158,7 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
         raise ValueError(f"unknown synthesis method {method!r}; use one of {SYNTHESIS_METHODS}")
     labels = utterance_labels(labels_path)
     model = morphable.load_model(morphable_path)
-    arrays = read_npz(phonemes_path, "rerun the mmm_train rule: snakemake --forcerun mmm_train")
+    arrays = read_npz(phonemes_path, "retrain the phoneme models")
     phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
     if method == "trajectory":
         parameters = trajectory.synthesize_trajectory(phonemes, labels)
@@ -200,13 +200,13 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
     dict
         The trajectory figures of :func:`train_trajectories`.
     """
-    weights = read_npz(weights_path, "rerun the corpus animation: snakemake --forcerun meshik_corpus",
+    weights = read_npz(weights_path, "solve the corpus animation again",
                        keys=("weights",))["weights"].astype(np.float64)
     labels = read_frame_labels(labels_path)
     if len(weights) != len(labels):
         raise InputError(weights_path, f"has {len(weights)} frames, the corpus phones {len(labels)} "
                                        f"({labels_path})",
-                         "rerun the corpus animation: snakemake --forcerun track_corpus")
+                         "track and solve the corpus animation again from the current corpus", stale=weights_path)
     trained, figures = train_trajectories(weights, labels, settings, shared_scale=True)
     write_npz(out_path, trained.to_arrays())
     return figures
@@ -220,11 +220,13 @@ def synthesize_weights(phonemes_path, labels_path, example_count):
     (T, example_count) float64
     """
     labels = utterance_labels(labels_path)
-    arrays = read_npz(phonemes_path, "rerun the speech_train rule: snakemake --forcerun speech_train")
+    arrays = read_npz(phonemes_path, "retrain the speech model")
     phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
     if phonemes.dimensions != example_count:
         raise InputError(phonemes_path, f"models {phonemes.dimensions} example weights, the examples are "
-                                        f"{example_count}", "rerun it: snakemake --forcerun meshik_corpus")
+                                        f"{example_count}",
+                         "solve the corpus animation with these examples and retrain the speech model",
+                         stale=phonemes_path)
     return trajectory.synthesize_trajectory(phonemes, labels)
 
 

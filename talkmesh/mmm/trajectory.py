@@ -148,7 +148,7 @@ class PhonemeModels:
     def from_arrays(cls, arrays, prefix="phoneme_", source="phoneme models"):
         key = f"{prefix}means"
         if key not in arrays:
-            raise InputError(source, "holds no phoneme models", "rerun the mmm training rule")
+            raise InputError(source, "holds no phoneme models", "retrain the phoneme models", stale=source)
         return cls(phones=[str(p) for p in arrays[f"{prefix}phones"]], means=np.asarray(arrays[key]),
                    variances=np.asarray(arrays[f"{prefix}variances"]), counts=np.asarray(arrays[f"{prefix}counts"]),
                    class_names=[str(c) for c in arrays[f"{prefix}class_names"]],

@@ -130,7 +130,77 @@ def mesh_metrics(meshes, true_meshes, neutral, regions, viseme_meshes=None):
     if viseme_meshes is not None:
         figures["mean_viseme_baseline_lip_vertex_error_percent"] = lip_vertex_error(viseme_meshes, true_meshes,
                                                                                     lips, width)
-        better = min(figures["neutral_baseline_lip_vertex_error_percent"],
-                     figures["mean_viseme_baseline_lip_vertex_error_percent"])
-        figures["lip_vertex_error_over_better_baseline"] = figures["lip_vertex_error_percent"] / better
+        figures["lip_vertex_error_over_better_baseline"] = _over_better_baseline(figures)
     return figures
+
+
+def _over_better_baseline(figures):
+    """The lip vertex error over the better (lower) of the neutral-face and mean-viseme baselines'."""
+    better = min(figures["neutral_baseline_lip_vertex_error_percent"],
+                 figures["mean_viseme_baseline_lip_vertex_error_percent"])
+    return figures["lip_vertex_error_percent"] / better
+
+
+def animation_metrics(meshes, truth, corpus_truth, neutral, regions, points=None):
+    """One clip's measures: its meshes against the true meshes (:func:`mesh_metrics`, with the mean-viseme
+    baseline from the corpus truth) and, when given, its tracked points against the true points.
+
+    Parameters
+    ----------
+    meshes : (T, n, 3) float
+        The clip's meshes. Speech meshes follow the alignment's length, so only the first
+        ``min(T, len(truth["vertices"]))`` frames are compared.
+    truth, corpus_truth : mapping
+        The clip's and the corpus's truth (``results/demo/truth/*.npz``): ``vertices (T, n, 3)``,
+        ``frame_phone (T,)`` str, and for the clip ``points (T, 48, 2)``.
+    neutral : (n, 3) float
+    regions : dict of str to (k,) int
+        At least ``lips`` and ``face``.
+    points : (T, 48, 2) float, optional
+        Tracked points in the true render's image (a drive video of it); None for a synthesized face.
+
+    Returns
+    -------
+    dict
+        :func:`track_metrics` figures (with ``points``), then :func:`mesh_metrics` figures.
+    """
+    frames = min(len(meshes), len(truth["vertices"]))
+    true_meshes = truth["vertices"][:frames].astype(np.float64)
+    phones = truth["frame_phone"][:frames]
+    figures = {} if points is None else track_metrics(points, truth["points"])
+    viseme_meshes = mean_viseme_meshes(corpus_truth["vertices"], corpus_truth["frame_phone"], phones)
+    figures.update(mesh_metrics(meshes[:frames], true_meshes, neutral, regions, viseme_meshes))
+    return figures
+
+
+def mesh_figure_names(figures):
+    """The names of the mesh measures among a clip's figures (:func:`mesh_metrics`)."""
+    return [name for name in figures if "vertex_error" in name]
+
+
+def track_figure_names(figures):
+    """The names of the tracking measures among a clip's figures (:func:`track_metrics`)."""
+    return [name for name in figures if "point" in name or "lip_error" in name or "drift" in name]
+
+
+def summarize_clips(clips, names):
+    """Frame-weighted means of the figures ``names`` over clips, and their frames in all.
+
+    ``lip_vertex_error_over_better_baseline`` is the ratio of the means, not a mean of the clips' ratios.
+
+    Parameters
+    ----------
+    clips : sequence of dict
+        Each clip's figures, with ``frames``.
+    names : sequence of str
+
+    Returns
+    -------
+    dict
+    """
+    frames = np.array([figures["frames"] for figures in clips], dtype=float)
+    summary = {**{name: float(np.average([figures[name] for figures in clips], weights=frames)) for name in names},
+               "frames": int(frames.sum())}
+    if "lip_vertex_error_over_better_baseline" in summary:
+        summary["lip_vertex_error_over_better_baseline"] = _over_better_baseline(summary)
+    return summary

@@ -313,8 +313,8 @@ def measure_utterance(truth_path, render_path, stabilized_path, motion_path, inf
     from talkmesh.tracking.point_sets import load_points
 
     model = morphable.load_model(morphable_path)
-    truth = read_npz(truth_path, "rebuild the demo: snakemake --forcerun demo")
-    motion = read_npz(motion_path, "rerun the stabilize rule")
+    truth = read_npz(truth_path, "rebuild the demo")
+    motion = read_npz(motion_path, "estimate the head motion again")
     info = json.loads(open(info_path, encoding="utf-8").read())
     reference = to_analysis_pixels(load_points(points_path), info["source_size"], info["analysis_size"])
     template = next(iter(VideoReader(stabilized_path)))[2]
@@ -324,7 +324,7 @@ def measure_utterance(truth_path, render_path, stabilized_path, motion_path, inf
     figures = {}
     for name, (mouth_path, parameters_path) in synthesized.items():
         crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
-        parameters = read_npz(parameters_path, "rerun the rule that synthesized it")["parameters"]
+        parameters = read_npz(parameters_path, "synthesize this mouth again")["parameters"]
         measured = sequence_metrics(model, crops, model.split(parameters)[0], true_crops, true_points, reference,
                                     truth["frame_phone"])
         figures["frames"], figures["closures"] = measured.pop("frames"), measured.pop("closures")

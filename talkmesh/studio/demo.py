@@ -42,6 +42,12 @@ def held_out_sentence(number, held_out_count):
     return corpus_and_held_out(held_out_count)[1][number - 1]
 
 
+def held_out_seed(seed, number):
+    """The performance seed of the ``number``-th (1-based) held-out sentence: its own, and none the corpus's
+    (``seed``) or another sentence's for fewer than 1,000 held-out sentences."""
+    return seed * 1000 + number
+
+
 def record(rig, sentences, camera, seed, truth_path, audio_path, transcript_path, points_path=None):
     """Speak, perform and write one recording's truth, audio and transcript (one sentence per line).
 

@@ -1,11 +1,11 @@
 """Snakemake adapter for the align_corpus and align_utterance rules."""
 from pathlib import Path
 
-from talkmesh.core.progress import to_log
 from talkmesh.corpus.align import align
 from talkmesh.corpus.digitize import label_frames, read_info
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     files = snakemake.input.transcript if "transcript" in snakemake.input.keys() else []
     files = [Path(files)] if isinstance(files, str) else [Path(path) for path in files]
     textgrid = next((path for path in files if path.suffix == ".TextGrid"), None)

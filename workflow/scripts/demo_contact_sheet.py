@@ -2,12 +2,12 @@
 import cv2
 import numpy as np
 
-from talkmesh.core.progress import to_log
 from talkmesh.io.atomic import atomic_path
 from talkmesh.io.video import read_frames
+from talkmesh.stages import job
 from talkmesh.studio.film import contact_sheet
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     with np.load(snakemake.input.truth) as truth:
         phones, fps = truth["frame_phone"], float(truth["fps"])
     picks = np.linspace(0, len(phones) - 1, 12).round().astype(int)

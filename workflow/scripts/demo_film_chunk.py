@@ -1,14 +1,15 @@
 """Snakemake adapter for the demo_film_chunk rule."""
 import numba
 
-from talkmesh.core.progress import Progress, to_log
+from talkmesh.core.progress import Progress
 from talkmesh.io.video import VideoWriter
+from talkmesh.stages import job
 from talkmesh.studio import demo
 from talkmesh.studio.film import Filming
 from talkmesh.studio.performance import FPS, studio_camera
 from talkmesh.studio.rig import load_rig
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     numba.set_num_threads(snakemake.threads)  # parallel chunks share the cores: no oversubscription
     params = snakemake.params
     performance = demo.load_performance(snakemake.input.truth)

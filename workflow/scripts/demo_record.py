@@ -1,19 +1,10 @@
 """Snakemake adapter for the demo_record_corpus and demo_record_held_out rules."""
-from talkmesh.core.progress import to_log
-from talkmesh.studio import demo
-from talkmesh.studio.performance import studio_camera
-from talkmesh.studio.rig import load_rig
+from talkmesh.stages import job
+from talkmesh.stages.demo import demo_record
 
-with to_log(snakemake.log[0]) as log:
+with job(snakemake.log[0]) as log:
     params, output = snakemake.params, snakemake.output
-    rig = load_rig(snakemake.input.rig)
-    camera = studio_camera(*params.size)
-    if "held_out" in snakemake.wildcards.keys():
-        number = int(snakemake.wildcards.held_out.removeprefix("heldout"))
-        sentences = [demo.held_out_sentence(number, params.held_out)]
-        seed, points = params.seed * 1000 + number, None
-    else:
-        sentences = demo.corpus_sentences(params.seconds, params.held_out)
-        seed, points = params.seed, output.points
-    result = demo.record(rig, sentences, camera, seed, output.truth, output.audio, output.transcript, points)
+    sentences, result = demo_record(snakemake.input.rig, params.size, params.seed, params.held_out, output.truth,
+                                    output.audio, output.transcript, seconds=params.get("seconds"),
+                                    held_out=snakemake.wildcards.get("held_out"), points_path=output.get("points"))
     log.info(f"{len(sentences)} sentences, {len(result['weights'])} frames, {float(result['duration_s']):.2f} s")

@@ -2,10 +2,10 @@
 import tempfile
 from pathlib import Path
 
-from talkmesh.core.progress import to_log
 from talkmesh.io.video import concatenate, mux_audio
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]), tempfile.TemporaryDirectory(dir=Path(snakemake.output[0]).parent) as scratch:
+with job(snakemake.log[0]), tempfile.TemporaryDirectory(dir=Path(snakemake.output[0]).parent) as scratch:
     picture = Path(scratch) / "picture.mp4"
     concatenate(snakemake.input.chunks, picture)
     mux_audio(picture, snakemake.input.audio, snakemake.output[0])

@@ -1,10 +1,10 @@
 """Snakemake adapter for the export_arkit_csv rule."""
 import numpy as np
 
-from talkmesh.core.progress import to_log
 from talkmesh.export.arkit import write_arkit_csv, write_live_link_csv
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]) as log:
+with job(snakemake.log[0]) as log:
     with np.load(snakemake.input[0]) as fitted:
         weights, names, fps = fitted["weights"], [str(name) for name in fitted["names"]], float(fitted["fps"])
     columns = write_arkit_csv(snakemake.output.arkit, weights, names, fps)

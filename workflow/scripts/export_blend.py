@@ -1,9 +1,9 @@
 """Snakemake adapter for the export_blend and export_fbx rules."""
-from talkmesh.core.progress import to_log
 from talkmesh.export.blender import build_blend
 from talkmesh.export.timeline import animation_fps
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]) as log:
+with job(snakemake.log[0]) as log:
     inputs, params = snakemake.input, snakemake.params
     path = {f"{params.format}_path": snakemake.output[0]}
     audio = inputs.get("audio") if params.format == "blend" else None  # FBX carries no sound

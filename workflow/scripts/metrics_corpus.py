@@ -1,13 +1,13 @@
 """Snakemake adapter for the metrics_corpus rule."""
 import numpy as np
 
-from talkmesh.core.progress import to_log
 from talkmesh.corpus.digitize import read_flows
 from talkmesh.io.records import write_json
 from talkmesh.io.textgrid import read_textgrid
 from talkmesh.report import metrics
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]) as log:
+with job(snakemake.log[0]) as log:
     with np.load(snakemake.input.truth) as data:
         truth = {key: data[key] for key in data.files if key != "vertices"}
     with np.load(snakemake.input.motion) as motion:

@@ -1,9 +1,9 @@
 """Snakemake adapter for the metrics_speech_video rule."""
-from talkmesh.core.progress import to_log
 from talkmesh.io.records import write_json
 from talkmesh.report.mouth_metrics import measure_utterance
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     inputs = snakemake.input
     figures = measure_utterance(inputs.truth, inputs.render, inputs.stabilized, inputs.motion, inputs.info,
                                 inputs.points, inputs.morphable,

@@ -1,6 +1,6 @@
 """Snakemake adapter for the report_metrics rule."""
-from talkmesh.core.progress import to_log
 from talkmesh.report.figures import write_metrics_table
+from talkmesh.stages import job
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     write_metrics_table(list(snakemake.input), snakemake.output[0])

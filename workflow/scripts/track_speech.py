@@ -1,9 +1,9 @@
 """Snakemake adapter for the track_speech rule."""
-from talkmesh.core.progress import to_log
 from talkmesh.mmm.paste import pasted_frames
+from talkmesh.stages import job
 from talkmesh.tracking.clips import track_synthesized
 
-with to_log(snakemake.log[0]):
+with job(snakemake.log[0]):
     inputs = snakemake.input
     # the pasted frames as face.mp4 shows them, before its H.264 compression
     frames = pasted_frames(inputs.mouth, inputs.stabilized, inputs.motion, inputs.labels)
