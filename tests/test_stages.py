@@ -95,3 +95,31 @@ def test_the_summary_stage_writes_the_tracking_and_mesh_measures_apart(tmp_path)
     assert json.loads((tmp_path / "meshik.json").read_text()) == {"face_vertex_error_mean_percent": 1.0, "frames": 8}
     metrics_summary(paths, tmp_path / "speech.json")
     assert (tmp_path / "speech.json").read_bytes() == (tmp_path / "meshik.json").read_bytes()
+
+
+def test_the_library_digest_follows_imports_at_any_depth_and_nothing_else(tmp_path):
+    from talkmesh.stages.code import library_digest, library_files
+
+    library = tmp_path / "talkmesh"
+    (library / "low").mkdir(parents=True)
+    (library / "__init__.py").write_text("")
+    (library / "low" / "__init__.py").write_text("")
+    (library / "low" / "deep.py").write_text("VALUE = 1\n")
+    (library / "low" / "other.py").write_text("VALUE = 2\n")
+    (library / "middle.py").write_text("def late():\n    from talkmesh.low import deep\n    return deep.VALUE\n")
+    script = tmp_path / "script.py"
+    script.write_text("from talkmesh.middle import late\nimport numpy\n")
+    files = [Path(path).relative_to(library).as_posix() for path in library_files(script, library)]
+    assert files == ["__init__.py", "low/__init__.py", "low/deep.py", "middle.py"]  # a lazy import counts
+    before = library_digest(script, library)
+    (library / "low" / "other.py").write_text("VALUE = 3\n")
+    assert library_digest(script, library) == before
+    (library / "low" / "deep.py").write_text("VALUE = 4\n")
+    assert library_digest(script, library) != before
+
+
+def test_every_script_rule_has_its_library_digest_in_its_params():
+    text = "".join(path.read_text() for path in (REPO / "workflow" / "rules").glob("*.smk"))
+    scripts = re.findall(r'script:\s*"\.\./scripts/(\w+\.py)"', text)
+    digests = re.findall(r'code=library_code\("(\w+\.py)"\)', text)
+    assert scripts and sorted(scripts) == sorted(digests)

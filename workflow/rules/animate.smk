@@ -8,6 +8,7 @@ rule meshik_prepare:
     output:
         "results/meshik/examples.npz",
     params:
+        code=library_code("meshik_prepare.py"),
         reference=config["meshes"]["reference"],
         simplify_to=config["meshes"]["simplify_to"],
     conda:
@@ -29,6 +30,8 @@ rule corpus_points:
         video=CORPUS_VIDEO,
     output:
         "results/corpus/points.json",
+    params:
+        code=library_code("corpus_points.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -50,6 +53,7 @@ rule track_drive:
     output:
         "results/drive/{name}/track.npz",
     params:
+        code=library_code("track.py"),
         corrections=drive_corrections,
     conda:
         "../envs/talkmesh.yaml"
@@ -77,6 +81,7 @@ rule track_speech:
     output:
         "results/speech/{name}/track.npz",
     params:
+        code=library_code("track_speech.py"),
         fps=SPEECH_FPS,
     conda:
         "../envs/talkmesh.yaml"
@@ -103,6 +108,7 @@ rule meshik:
     wildcard_constraints:
         kind="drive|speech" if SPEECH_FROM == "face_video" else "drive",
     params:
+        code=library_code("meshik.py"),
         settings=lambda wildcards: meshik_settings(config, wildcards.kind),
         field_of_view_deg=config["tracking"]["field_of_view_deg"],
         moving_head=lambda wildcards: wildcards.kind == "drive",
@@ -129,6 +135,7 @@ rule track_corpus:
     output:
         "results/corpus/track.npz",
     params:
+        code=library_code("track.py"),
         corrections=config["tracking"]["corrections"].get("corpus", {}),
     conda:
         "../envs/talkmesh.yaml"
@@ -152,6 +159,7 @@ rule meshik_corpus:
     output:
         weights="results/corpus/weights.npz",
     params:
+        code=library_code("meshik.py"),
         settings=meshik_settings(config, "corpus"),
         field_of_view_deg=config["tracking"]["field_of_view_deg"],
         moving_head=True,
@@ -178,6 +186,7 @@ rule speech_train:
         model="results/meshik/speech_model.npz",
         metrics="results/metrics/speech_trajectory.json",
     params:
+        code=library_code("speech_train.py"),
         trajectory=config["mmm"]["trajectory"],
     conda:
         "../envs/talkmesh.yaml"
@@ -207,6 +216,8 @@ if SPEECH_FROM == "corpus_animation":
         output:
             meshes=directory("results/speech/{name}/meshes"),
             weights="results/speech/{name}/weights.npz",
+        params:
+            code=library_code("speech_meshes.py"),
         conda:
             "../envs/talkmesh.yaml"
         log:

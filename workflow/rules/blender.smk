@@ -10,6 +10,7 @@ rule export_blend:
     output:
         "results/{kind}/{name}/animation.blend",
     params:
+        code=library_code("export_blend.py"),
         fps=export_fps,
         python=config["export"]["blender_python"],
         format="blend",
@@ -34,6 +35,7 @@ rule export_fbx:
     output:
         "results/{kind}/{name}/animation.fbx",
     params:
+        code=library_code("export_blend.py"),
         fps=export_fps,
         python=config["export"]["blender_python"],
         format="fbx",

@@ -3,8 +3,16 @@
 from pathlib import Path
 
 from talkmesh.core.settings import meshik_settings, validate_config
+from talkmesh.stages.code import library_digest
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
+
+
+def library_code(script):
+    """The digest of the talkmesh code that ``workflow/scripts/<script>`` runs (its modules and theirs, read with
+    ``ast``: talkmesh.stages.code), a ``params:`` entry of its rules: an edit of a library module reruns exactly
+    the rules that run it, and what follows."""
+    return library_digest(Path(workflow.basedir) / "workflow" / "scripts" / script, Path(workflow.basedir) / "talkmesh")
 
 
 onstart:

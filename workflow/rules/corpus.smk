@@ -10,6 +10,7 @@ rule digitize:
         info="results/corpus/info.json",
         audio="results/corpus/audio.wav",
     params:
+        code=library_code("digitize.py"),
         size=config["stabilize"]["size"],
     conda:
         "../envs/talkmesh.yaml"
@@ -33,6 +34,8 @@ rule align_corpus:
     output:
         textgrid="results/corpus/alignment.TextGrid",
         labels="results/corpus/frame_phones.tsv",
+    params:
+        code=library_code("align.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -55,6 +58,7 @@ rule align_utterance:
         textgrid="results/speech/{utt}/alignment.TextGrid",
         labels="results/speech/{utt}/frame_phones.tsv",
     params:
+        code=library_code("align.py"),
         text=utterance_transcript_text,
         fps=SPEECH_FPS,
     conda:
@@ -80,6 +84,7 @@ rule stabilize:
         stabilized="results/corpus/stabilized.mkv",
         mouth="results/corpus/mouth.mkv",
     params:
+        code=library_code("stabilize.py"),
         mask=config["stabilize"]["mask"],
         method=config["stabilize"]["method"],
         robust=config["stabilize"]["robust"],
@@ -104,6 +109,7 @@ rule flow:
     output:
         "results/corpus/flow/{chunk}.exr",
     params:
+        code=library_code("flow.py"),
         method=config["flow"]["method"],
         chunks=config["flow"]["chunks"],
     conda:

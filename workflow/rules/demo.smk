@@ -7,6 +7,7 @@ rule demo_rig:
         folder=directory(f"{DEMO}/rig"),
         cache=f"{DEMO}/rig.npz",
     params:
+        code=library_code("demo_rig.py"),
         seed=config["demo"]["seed"],
         rig=config["demo"]["rig"],
     conda:
@@ -32,6 +33,7 @@ rule demo_record_corpus:
         transcript=f"{DEMO}/corpus.txt",
         points=f"{DEMO}/points.json",
     params:
+        code=library_code("demo_record.py"),
         seed=config["demo"]["seed"],
         seconds=config["demo"]["seconds"],
         held_out=config["demo"]["held_out"],
@@ -58,6 +60,7 @@ rule demo_record_held_out:
         audio=f"{DEMO}/heldout/{{held_out}}/audio.wav",
         transcript=f"{DEMO}/heldout/{{held_out}}/transcript.txt",
     params:
+        code=library_code("demo_record.py"),
         seed=config["demo"]["seed"],
         held_out=config["demo"]["held_out"],
         size=(config["demo"]["width"], config["demo"]["height"]),
@@ -82,6 +85,7 @@ rule demo_film_chunk:
     output:
         temp(f"{DEMO}/film/{{recording}}/{{chunk}}.mp4"),
     params:
+        code=library_code("demo_film_chunk.py"),
         seed=config["demo"]["seed"],
         size=(config["demo"]["width"], config["demo"]["height"]),
         supersample=config["demo"]["supersample"],
@@ -106,6 +110,8 @@ rule demo_corpus_video:
         audio=f"{DEMO}/corpus.wav",
     output:
         f"{DEMO}/corpus.mp4",
+    params:
+        code=library_code("demo_video.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -126,6 +132,8 @@ rule demo_held_out_video:
         audio=f"{DEMO}/heldout/{{held_out}}/audio.wav",
     output:
         f"{DEMO}/heldout/{{held_out}}/video.mp4",
+    params:
+        code=library_code("demo_video.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -146,6 +154,8 @@ rule demo_contact_sheet:
         truth=f"{DEMO}/truth/corpus.npz",
     output:
         f"{DEMO}/contact_sheet.png",
+    params:
+        code=library_code("demo_contact_sheet.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:

@@ -8,6 +8,7 @@ rule export_usd:
     output:
         "results/{kind}/{name}/animation.usdc",
     params:
+        code=library_code("export_usd.py"),
         fps=export_fps,
     conda:
         "../envs/talkmesh.yaml"
@@ -32,6 +33,7 @@ rule export_glb:
         weights="results/{kind}/{name}/blendshape_weights.npz",
         fit="results/{kind}/{name}/blendshape_fit.json",
     params:
+        code=library_code("export_glb.py"),
         fps=export_fps,
     conda:
         "../envs/talkmesh.yaml"
@@ -54,6 +56,8 @@ rule export_arkit_csv:
     output:
         arkit="results/{kind}/{name}/arkit.csv",
         live_link="results/{kind}/{name}/livelinkface.csv",
+    params:
+        code=library_code("export_arkit_csv.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -74,6 +78,8 @@ rule export_timeline:
     output:
         tsv="results/speech/{name}/timeline.tsv",
         json="results/speech/{name}/timeline.json",
+    params:
+        code=library_code("export_timeline.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:

@@ -13,6 +13,8 @@ rule metrics_corpus:
         align="results/metrics/align.json",
         stabilize="results/metrics/stabilize.json",
         flow="results/metrics/flow.json",
+    params:
+        code=library_code("metrics_corpus.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -38,6 +40,8 @@ rule metrics_animation:
         rig=f"{DEMO}/rig",
     output:
         "results/{kind}/{name}/metrics.json",
+    params:
+        code=library_code("metrics_animation.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -58,6 +62,8 @@ rule metrics_drive_summary:
     output:
         track="results/metrics/track.json",
         meshik="results/metrics/meshik.json",
+    params:
+        code=library_code("metrics_summary.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -77,6 +83,8 @@ rule metrics_speech_summary:
         expand("results/speech/{name}/metrics.json", name=HELD_OUT),
     output:
         "results/metrics/speech.json",
+    params:
+        code=library_code("metrics_summary.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -109,6 +117,8 @@ rule metrics_speech_video:
         face="results/speech/{utt}/face.mp4",
     output:
         "results/speech/{utt}/mmm_metrics.json",
+    params:
+        code=library_code("metrics_speech_video.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -128,6 +138,8 @@ rule metrics_speech_video_summary:
         expand("results/speech/{utt}/mmm_metrics.json", utt=HELD_OUT),
     output:
         "results/metrics/speech_video.json",
+    params:
+        code=library_code("metrics_speech_video_summary.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:

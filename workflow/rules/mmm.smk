@@ -11,6 +11,7 @@ rule mmm_build:
     output:
         "results/mmm/morphable.npz",
     params:
+        code=library_code("mmm_build.py"),
         prototypes=config["mmm"]["prototypes"],
     conda:
         "../envs/talkmesh.yaml"
@@ -34,6 +35,7 @@ rule mmm_analyze:
     output:
         "results/mmm/analysis/{chunk}.npz",
     params:
+        code=library_code("mmm_analyze.py"),
         chunks=config["mmm"]["analysis_chunks"],
         prior=config["mmm"]["analysis_prior"],
     conda:
@@ -58,6 +60,7 @@ rule mmm_train:
         model="results/mmm/model.npz",
         metrics="results/metrics/mmm.json",
     params:
+        code=library_code("mmm_train.py"),
         trajectory=config["mmm"]["trajectory"],
     conda:
         "../envs/talkmesh.yaml"
@@ -82,6 +85,7 @@ rule synthesize_mouth:
         mouth="results/speech/{utt}/mouth.mkv",
         parameters="results/speech/{utt}/mmm_parameters.npz",
     params:
+        code=library_code("synthesize_mouth.py"),
         fps=SPEECH_FPS,
         method="trajectory",
     conda:
@@ -107,6 +111,7 @@ rule synthesize_mouth_viseme_lookup:
         mouth="results/speech/{utt}/mouth_viseme_lookup.mkv",
         parameters="results/speech/{utt}/mmm_parameters_viseme_lookup.npz",
     params:
+        code=library_code("synthesize_mouth.py"),
         fps=SPEECH_FPS,
         method="viseme_lookup",
     conda:
@@ -133,6 +138,7 @@ rule paste_face:
     output:
         "results/speech/{utt}/face.mp4",
     params:
+        code=library_code("paste_face.py"),
         fps=SPEECH_FPS,
     conda:
         "../envs/talkmesh.yaml"

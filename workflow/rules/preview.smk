@@ -9,6 +9,7 @@ rule preview:
     output:
         "results/{kind}/{name}/preview.mp4",
     params:
+        code=library_code("preview.py"),
         height=config["preview"]["height"],
         supersample=config["preview"]["supersample"],
         three_quarter_deg=config["preview"]["three_quarter_deg"],

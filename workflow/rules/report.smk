@@ -11,6 +11,8 @@ rule figure_mmm:
                           category="2 Mouth model (MMM)", labels={"figure": "prototypes"}),
         spectra=report("results/report/mmm/pca_spectra.png", caption="../report/mmm_spectra.rst",
                        category="2 Mouth model (MMM)", labels={"figure": "PCA spectra"}),
+    params:
+        code=library_code("figure_mmm.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -37,6 +39,8 @@ rule figure_speech:
                          category="1 Speech", subcategory="alignment", labels={"utterance": "{utt}"}),
         trajectory=report("results/report/speech/{utt}/trajectory.png", caption="../report/trajectory.rst",
                           category="1 Speech", subcategory="trajectory", labels={"utterance": "{utt}"}),
+    params:
+        code=library_code("figure_speech.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -59,6 +63,8 @@ rule figure_clip:
                         category="3 Tracking", subcategory="{kind}", labels={"clip": "{kind}/{name}"}),
         meshes=report("results/report/{kind}/{name}/mesh_stills.png", caption="../report/mesh_stills.rst",
                       category="4 Meshes", subcategory="{kind}", labels={"clip": "{kind}/{name}"}),
+    params:
+        code=library_code("figure_clip.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -79,6 +85,8 @@ rule report_metrics:
     output:
         report("results/report/metrics.html", caption="../report/metrics.rst", category="5 Measures",
                labels={"table": "all measures"}),
+    params:
+        code=library_code("report_metrics.py"),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -100,6 +108,7 @@ rule figure_benchmarks:
         report("results/report/benchmarks.png", caption="../report/benchmarks.rst", category="6 Speed",
                labels={"figure": "wall time per rule"}),
     params:
+        code=library_code("figure_benchmarks.py"),
         folder="results/benchmarks",
     conda:
         "../envs/talkmesh.yaml"

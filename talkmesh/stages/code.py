@@ -1,0 +1,92 @@
+"""The digest of the library code a rule runs, for its ``params:``: Snakemake reruns a job whose params changed,
+so an edit of a talkmesh module reruns exactly the rules whose scripts import it (at any depth) and what follows.
+
+Found from the source alone (``ast``), importing nothing: cheap enough for the workflow to compute at parse time.
+"""
+import ast
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+LIBRARY = Path(__file__).resolve().parents[1]
+
+
+def imported_names(path):
+    """The absolute names of every module ``path`` imports, at any depth (lazy imports inside functions too).
+
+    ``from a.b import c`` gives both ``a.b`` and ``a.b.c`` (``c`` may be a module or a name in ``a.b``); a
+    relative import is resolved against the module's own package, whose dotted name is ``package``.
+    """
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                package = _module_name(path).split(".")
+                package = package[:len(package) - node.level + (1 if Path(path).name == "__init__.py" else 0)]
+                base = ".".join(part for part in (*package, base) if part)
+            names.add(base)
+            names |= {f"{base}.{alias.name}" for alias in node.names}
+    return names
+
+
+def module_file(name, library=LIBRARY):
+    """The source file of the talkmesh module ``name`` (``talkmesh.corpus.flow``) under ``library``, or None."""
+    parts = name.split(".")
+    if parts[0] != "talkmesh":
+        return None
+    folder = Path(library).joinpath(*parts[1:])
+    for candidate in (folder / "__init__.py", folder.with_suffix(".py")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def library_files(script, library=LIBRARY):
+    """Every talkmesh source file ``script`` runs: the modules it imports, what they import, and so on, with
+    the ``__init__.py`` of each package on the way (Python runs them too). Sorted paths.
+
+    Which files a module imports is read once per process (the workflow parses afresh each run); their
+    contents are read on every call of :func:`library_digest`.
+    """
+    return sorted(_closure(str(Path(script).resolve()), str(Path(library).resolve())) - {str(Path(script).resolve())})
+
+
+def library_digest(script, library=LIBRARY):
+    """A short hex digest of the contents of :func:`library_files` (their paths relative to ``library`` and
+    bytes), for a rule's ``params:``."""
+    digest = hashlib.sha256()
+    root = Path(library).resolve()
+    for path in library_files(script, library):
+        digest.update(Path(path).relative_to(root).as_posix().encode() + b"\0")
+        digest.update(Path(path).read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
+
+
+@lru_cache(maxsize=None)
+def _closure(path, library):
+    seen, frontier = {path}, [path]
+    while frontier:
+        for name in _imported_names(frontier.pop()):
+            parts = name.split(".")
+            for depth in range(1, len(parts) + 1):  # the packages on the way run their __init__.py
+                found = module_file(".".join(parts[:depth]), library)
+                if found is not None and str(found) not in seen:
+                    seen.add(str(found))
+                    frontier.append(str(found))
+    return frozenset(seen)
+
+
+@lru_cache(maxsize=None)
+def _imported_names(path):
+    return frozenset(imported_names(path))
+
+
+def _module_name(path):
+    """The dotted name of a talkmesh source file, from its place under a folder named ``talkmesh``."""
+    parts = Path(path).resolve().with_suffix("").parts
+    name = parts[len(parts) - 1 - parts[::-1].index("talkmesh"):]
+    return ".".join(name[:-1] if name[-1] == "__init__" else name)
