@@ -106,3 +106,59 @@ def test_first_frame_points_are_written_with_the_frame_size_and_read_back(tmp_pa
     # the first frame of bbaf3s is the first frame placed by eye
     for name in ("right_eye_outer", "left_eye_outer", "lip_outer_right_corner", "lip_outer_left_corner"):
         assert np.linalg.norm(points[FEATURE_INDEX[name]] - placed["points"][name]) < 4.0, name
+
+
+def write_noise_video(path, size, count=3):
+    """A short lossless video of random grey frames, ``size`` = (width, height)."""
+    from talkmesh.io.video import VideoWriter
+
+    rng = np.random.default_rng(0)
+    with VideoWriter(path, fps=25, size=size, lossless=True) as writer:
+        for _ in range(count):
+            writer.write(np.repeat(rng.integers(0, 255, (size[1], size[0], 1), np.uint8), 3, axis=2))
+    return path
+
+
+@pytest.mark.parametrize("kind", ["image_size entry", "points off the frame"])
+def test_a_points_file_for_another_frame_size_is_refused_naming_both_and_nothing_is_written(tmp_path, kind):
+    from talkmesh.tracking.clips import track_video
+
+    video = write_noise_video(tmp_path / "small.mkv", (160, 120))
+    points = np.column_stack([np.linspace(100, 300, 48), np.linspace(80, 250, 48)])  # a 360x288 face
+    if kind == "image_size entry":
+        points = points / 3  # inside 160x120, but the file says what it was made for
+        value = {"points": points.tolist(), "image_size": [360, 288]}
+        message = r"points\.json: holds points for a 360x288 frame, not the 160x120 frame of .*small\.mkv"
+    else:
+        value = {"points": points.tolist()}
+        message = r"points\.json: has \d+ points outside the 160x120 frame of .*small\.mkv.*another frame size"
+    (tmp_path / "points.json").write_text(json.dumps(value))
+    with pytest.raises(InputError, match=message):
+        track_video(video, tmp_path / "out" / "track.npz", points_path=tmp_path / "points.json")
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.data
+def test_a_drive_video_of_another_size_than_the_corpus_gets_its_first_points_from_the_detector(tmp_path):
+    from talkmesh.io.video import VideoReader, VideoWriter
+    from talkmesh.tracking.clips import track_video
+
+    root = data_root()
+    if root is None:
+        pytest.skip("real data not found (set TALKMESH_DATA)")
+    corpus = root / "video" / "grid_s1" / "video" / "bbaf3s.mpg"
+    (tmp_path / "corpus_points.json").write_text(json.dumps({"points": np.zeros((48, 2)).tolist()}))
+    drive = tmp_path / "drive.mkv"  # 8 frames of another clip, enlarged to 540x432
+    with VideoWriter(drive, fps=25, size=(540, 432), lossless=True) as writer:
+        for index, _, frame in VideoReader(root / "video" / "grid_s1" / "video" / "pgwe7s.mpg"):
+            if index == 8:
+                break
+            writer.write(cv2.resize(frame, (540, 432), interpolation=cv2.INTER_CUBIC))
+    track_video(drive, tmp_path / "track.npz", reference_video=corpus,
+                reference_points_path=tmp_path / "corpus_points.json")
+    first = np.load(tmp_path / "track.npz")["points"][0]
+    # the detector's points, not the (zero) corpus points carried over
+    interocular = landmarks.interocular_px(first)
+    assert 1.3 * 60 < interocular < 1.7 * 75  # a GRID face (60-75 px between the eye corners) enlarged 1.5x
+    assert first[FEATURE_INDEX["right_eye_outer"], 0] < first[FEATURE_INDEX["nose_tip"], 0] \
+        < first[FEATURE_INDEX["left_eye_outer"], 0]

@@ -25,6 +25,7 @@ PRODUCERS = [
     (r"results/demo/corpus\.mp4", "demo_corpus_video"),
     (rf"results/demo/heldout/{_NAME}/video\.mp4", "demo_held_out_video"),
     (r"results/corpus/(frames\.mkv|info\.json|audio\.wav)", "digitize"),
+    (r"results/corpus/points\.json", "corpus_points"),
     (r"results/corpus/(alignment\.TextGrid|frame_phones\.tsv)", "align_corpus"),
     (rf"results/speech/{_NAME}/(alignment\.TextGrid|frame_phones\.tsv)", "align_utterance"),
     (r"results/corpus/(head_motion\.npz|stabilized\.mkv|mouth\.mkv)", "stabilize"),

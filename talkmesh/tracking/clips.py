@@ -21,7 +21,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     The first frame's points come from ``points_path``, or are carried over from a reference frame whose
     points are known (the corpus's first frame and the user's clicks) by tracking from it to this video's
     first frame when the two videos have one frame size (the same camera), or else are found automatically
-    by MediaPipe Face Mesh (:func:`talkmesh.tracking.landmarks.initial_points_automatic`, an optional extra). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
+    by the face landmark detector (:func:`talkmesh.tracking.landmarks.initial_points_automatic`). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
     motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
     video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size`` (width, height).
 
@@ -31,7 +31,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     reader = VideoReader(video_path)
     first = next(iter(reader))[2]
     if points_path is not None:
-        initial = load_points(points_path)
+        initial = load_points(points_path, image_size=reader.size, video=video_path)
     elif reference_video is not None and next(iter(VideoReader(reference_video)))[2].shape == first.shape:
         initial = carry_points_over(reference_video, reference_points_path, first, video_path)
     else:
@@ -67,7 +67,8 @@ def carry_points_over(reference_video, reference_points_path, frame, video_path)
         raise InputError(video_path, f"is {frame.shape[1]}x{frame.shape[0]}, the corpus {reference.shape[1]}x"
                          f"{reference.shape[0]}, so the corpus points cannot be carried over",
                          "give drive.<name>.points, a JSON file with the 48 points of its first frame")
-    return track_points([reference, frame], load_points(reference_points_path), name=str(video_path)).points[1]
+    points = load_points(reference_points_path, image_size=reference.shape[1::-1], video=reference_video)
+    return track_points([reference, frame], points, name=str(video_path)).points[1]
 
 
 def track_synthesized(face, out_path, points_path, info_path, fps=None, track_size=None):

@@ -188,7 +188,7 @@ def check_points(points, where, expected=POINT_COUNT):
     return array
 
 
-def load_points(path, expected=POINT_COUNT):
+def load_points(path, expected=POINT_COUNT, image_size=None, video=None):
     """Read feature points from a JSON file: ``{"points": [[x, y], ...]}`` or a plain ``[[x, y], ...]``.
 
     Parameters
@@ -196,6 +196,11 @@ def load_points(path, expected=POINT_COUNT):
     path : str or Path
     expected : int
         How many points the file must hold.
+    image_size : (int, int), optional
+        ``(width, height)`` of the frame the points are for: the file's own ``image_size`` entry (written with
+        points found by the face detector) must match it, and every point must lie inside it.
+    video : str or Path, optional
+        The video of that frame, for the message.
 
     Returns
     -------
@@ -205,7 +210,8 @@ def load_points(path, expected=POINT_COUNT):
     Raises
     ------
     InputError
-        If the file is missing, is not JSON, or holds the wrong number of points or a NaN.
+        If the file is missing, is not JSON, or holds the wrong number of points or a NaN, or points for
+        another frame size than ``image_size``.
     """
     path = Path(path)
     if not path.is_file():
@@ -215,6 +221,7 @@ def load_points(path, expected=POINT_COUNT):
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise InputError(path, f"is not valid JSON ({error})",
                          'write it as {"points": [[x, y], ...]} with one [x, y] per feature point') from None
+    size = value.get("image_size") if isinstance(value, dict) else None
     if isinstance(value, dict):
         if "points" not in value:
             raise InputError(path, f"has no \"points\" entry (keys: {', '.join(map(str, value)) or 'none'})",
@@ -224,7 +231,27 @@ def load_points(path, expected=POINT_COUNT):
         raise InputError(path, "\"points\" is not a list of [x, y] pairs", 'write it as {"points": [[x, y], ...]}')
     if any(v is None for p in value for v in p):
         raise InputError(path, "has null coordinates", "click or re-export the missing points")
-    return check_points(value, path, expected)
+    points = check_points(value, path, expected)
+    if image_size is not None:
+        _check_frame_size(points, size, image_size, path, video)
+    return points
+
+
+def _check_frame_size(points, file_size, image_size, path, video):
+    """Refuse points made for another frame size: the file's ``image_size`` differs, or a point is off the frame."""
+    width, height = (int(v) for v in image_size)
+    frame = f"the {width}x{height} frame{f' of {video}' if video else ''}"
+    fix = "give the points clicked on this video's first frame, or set the points to null to find them automatically"
+    if file_size is not None and [int(v) for v in file_size] != [width, height]:
+        raise InputError(path, f"holds points for a {file_size[0]}x{file_size[1]} frame, not {frame}", fix)
+    outside = np.flatnonzero((points[:, 0] < -0.5) | (points[:, 0] > width - 0.5) | (points[:, 1] < -0.5)
+                             | (points[:, 1] > height - 0.5))
+    if outside.size:
+        first = int(outside[0])
+        name = FEATURE_NAMES[first] if len(points) == POINT_COUNT else f"point {first}"
+        raise InputError(path, f"has {outside.size} points outside {frame}, the first {name} at "
+                               f"({points[first, 0]:g}, {points[first, 1]:g}): they were made for another frame size",
+                         fix)
 
 
 def check_corrections(corrections, where="tracking.corrections"):
