@@ -17,8 +17,8 @@ trajectory_closures_closed_fraction``), per cell, with the mean over cells and t
 Worst is the bad direction of the figure, decided by its name through `DIRECTIONS` (first pattern that
 matches): higher is better for PSNR, SSIM, correlations, closure fractions and the share of word boundaries
 within 40 ms; closest to zero is better for lags and drift; lower is better for every error, residual, NRMSE
-and error ratio; counts and sizes (frames, closures, widths, fitted smoothness) have no direction and no
-worst cell. Writes results/benchmarks/speakers.json and prints a markdown table.
+and error ratio; counts and sizes (frames, closures, widths, fitted smoothness, the closed-lip gaps and
+thresholds learnt from the corpus) have no direction and no worst cell. Writes results/benchmarks/speakers.json and prints a markdown table.
 
 Hours of work on the shared 2-core machine: not part of CI.
 """
@@ -45,6 +45,7 @@ HIGHER, LOWER, NEAR_ZERO = "higher", "lower", "near_zero"
 DIRECTIONS = (
     (r"lag_frames(_max_abs)?$|drift", NEAR_ZERO),
     (r"(^|_)(frames|closures|count|boundaries|width|height|width_px|height_px|smoothness_median)$", None),
+    (r"(gap|threshold)_px$", None),
     (r"psnr|ssim|correlation|closures_closed_fraction|within_\d+ms", HIGHER),
     (r"error|residual|nrmse|over_better_baseline", LOWER),
 )

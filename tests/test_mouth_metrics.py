@@ -83,3 +83,44 @@ def test_an_utterance_of_zero_length_stops_synthesis_with_the_file_named(tmp_pat
         synthesis.synthesize_mouth(tmp_path / "morphable.npz", tmp_path / "model.npz", labels, 29.97, out,
                                 parameters_path=tmp_path / "parameters.npz")
     assert not out.exists() and not (tmp_path / "parameters.npz").exists()
+
+
+def speaker(opening):
+    """A corpus of one made-up speaker: frame phones, MMM parameters (the opening model's alpha and one texture
+    coordinate) and true points whose inner lips part by ``opening`` times the analysed amount."""
+    phones = ["SIL"] * 3 + ["AA"] * 3 + ["M"] * 3 + ["AE"] * 3 + ["B"] * 3 + ["IY"] * 3
+    alpha = np.array([0, 0, 0, 5, 6, 5, 1, 0, 1, 7, 8, 7, 1, 0, 1, 2, 2, 2], float) * opening
+    reference = closed_mouth_points()
+    true_points = np.repeat(reference[None], len(phones), 0)
+    true_points[:, 35:38, 1] += 2 * alpha[:, None]
+    return phones, np.c_[alpha, np.zeros(len(alpha))], reference, true_points
+
+
+def test_closure_thresholds_follow_each_corpus_own_closed_and_open_lips():
+    model = opening_model()
+    model.split = lambda parameters: (parameters[..., :1], parameters[..., 1:])
+    for opening in (1.0, 2.0):
+        phones, parameters, reference, true_points = speaker(opening)
+        learnt = mouth_metrics.corpus_closure_thresholds(model, parameters, phones, reference, true_points)
+        # core frames: M and B at alpha 0 (carried gap 0.5, the reference's), AA and AE at 6 and 8 times opening
+        assert learnt["closed_gap_px"] == pytest.approx(0.5, abs=1e-4)
+        assert learnt["open_gap_px"] == pytest.approx(0.5 + 7 * opening, abs=1e-4)
+        fraction = mouth_metrics.CLOSED_OPENING_FRACTION
+        assert learnt["closure_threshold_px"] == pytest.approx(0.5 + fraction * 7 * opening, abs=1e-4)
+        assert learnt["true_closed_gap_px"] == pytest.approx(0.5)
+        assert learnt["true_closure_threshold_px"] == pytest.approx(0.5 + fraction * 14 * opening)
+
+
+def test_a_corpus_without_open_vowels_cannot_learn_a_closure_threshold():
+    with pytest.raises(InputError, match="no open-vowel"):
+        mouth_metrics.closure_threshold(np.array([0.5, 0.6]), np.array([]), "corpus")
+    with pytest.raises(InputError, match="no wider"):
+        mouth_metrics.closure_threshold(np.array([3.0]), np.array([2.0]), "corpus")
+
+
+def test_true_and_synthesized_gaps_can_have_thresholds_of_their_own():
+    phones = ["AA", "M", "M", "AA", "B", "AA"]
+    true_gap = np.array([8, 0.2, 0.3, 8, 1.2, 8], float)
+    gap = np.array([7, 1.5, 1.8, 7, 1.6, 7], float)
+    assert mouth_metrics.closures_closed(gap, true_gap, phones, threshold_px=1.7, true_threshold_px=1.0) == (1, 1)
+    assert mouth_metrics.closures_closed(gap, true_gap, phones, threshold_px=1.7, true_threshold_px=1.5) == (2, 2)

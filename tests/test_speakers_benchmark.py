@@ -67,9 +67,10 @@ def test_every_figure_of_the_default_run_has_a_direction_rule():
     names = ["align.word_boundaries_within_40ms", "align.word_boundaries", "flow.mouth_width_px",
              "mmm.trained_smoothness_median", "mmm.test_frames", "mmm.trajectory_test_nrmse_trained",
              "speech.lip_vertex_error_over_better_baseline", "speech_video.trajectory_lag_frames_max_abs",
-             "speech_video.viseme_lookup_mouth_ssim", "stabilize.analysis_width", "track.point_error_mean_percent_iod"]
+             "speech_video.viseme_lookup_mouth_ssim", "stabilize.analysis_width", "track.point_error_mean_percent_iod",
+             "speech_video.closure_threshold_px", "speech_video.true_open_gap_px"]
     assert [direction_rule(name)[1] for name in names] == [HIGHER, None, None, None, None, LOWER, LOWER, NEAR_ZERO,
-                                                             HIGHER, None, LOWER]
+                                                             HIGHER, None, LOWER, None, None]
 
 
 def test_table_has_a_row_per_figure_and_marks_missing_cells(cells):

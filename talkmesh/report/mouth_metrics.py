@@ -17,28 +17,41 @@ baseline):
 - ``lip_landmark_error_percent``: mean distance of the 20 lip points (outer and inner contour), as % of the
   reference mouth width (corner to corner);
 - ``closures_closed_fraction``: of the true /p b m/ segments in which the true lips close, the fraction in
-  which the synthesized lips close too (inner-lip gap at most `CLOSED_GAP_FRACTION` of the mouth width in
-  some frame of the segment);
+  which the synthesized lips close too (inner-lip gap at most the corpus's own closed-lip threshold in some
+  frame of the segment; `corpus_closure_thresholds`: the thresholds and the gaps they come from are written
+  beside the figures);
 - ``lag_frames``: the shift of the synthesized mouth opening (inner-lip gap) that best correlates with the true
   one, positive when the synthesized mouth is late.
 """
 import cv2
 import numpy as np
 
+from talkmesh.core.errors import InputError
 from talkmesh.core.features import INNER_LIP, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, OUTER_LIP
 from talkmesh.corpus import face_regions, stabilize
 from talkmesh.corpus import homography as homography_fit
 from talkmesh.io.video import VideoReader
 from talkmesh.mmm import morphable
 from talkmesh.mmm import warp as mmm
+from talkmesh.mmm.phones import phone_class
+from talkmesh.mmm.trajectory import segment_cores
 
 LIP_POINTS = OUTER_LIP + INNER_LIP
 INNER_UPPER = (31, 32, 33)
 INNER_LOWER = (35, 36, 37)
 OUTER_UPPER_MIDDLE, OUTER_LOWER_MIDDLE = 21, 27
 CLOSED_GAP_FRACTION = 0.025
-"""Lips count as closed when the inner-lip gap is at most this fraction of the mouth width (1.5 px at the
-demo's 320x240; the corpus flows carry the true closures' gaps to under 0.8 px in nine of ten)."""
+"""Without a corpus to learn from (`corpus_closure_thresholds`), lips count as closed when the inner-lip gap is
+at most this fraction of the mouth width (1.5 px at the demo's 320x240, chosen on the demo's seed 0)."""
+CLOSED_OPENING_FRACTION = 0.15
+"""Lips count as closed when the inner-lip gap is at most the corpus's closed gap plus this fraction of its
+mouth opening: medians over the core frames of its /p b m/ and of its open vowels, the closed gap and the open
+one measured as the side being judged is (`corpus_closure_thresholds`). A definition, not a fit: on the
+demo's seed 0 it puts the synthesized side's threshold at 1.63 px (`CLOSED_GAP_FRACTION`: 1.47) and the true
+side's at 1.37, and every closure counted closed before still is; on another speaker it follows that
+speaker's own closed lips and opening."""
+CORE_FRACTION = 1 / 3
+"""The central part of each phone segment the closed and open gaps are taken from (at least one frame)."""
 BILABIALS = ("P", "B", "M")
 MAX_LAG_FRAMES = 5
 
@@ -200,25 +213,163 @@ def closure_segments(frame_phones):
     return runs
 
 
-def closures_closed(gap, true_gap, frame_phones, threshold_px):
+def closures_closed(gap, true_gap, frame_phones, threshold_px, true_threshold_px=None):
     """Of the /p b m/ segments where the true lips close, how many the synthesized lips close in.
 
     A segment is widened by a frame on either side (a closure shorter than a frame falls between frames).
+    ``threshold_px`` judges the synthesized gap, ``true_threshold_px`` (default: the same) the true one.
 
     Returns
     -------
     closed : int
     closures : int
-        Segments whose true gap reaches ``threshold_px`` or below.
+        Segments whose true gap reaches ``true_threshold_px`` or below.
     """
+    true_threshold_px = threshold_px if true_threshold_px is None else true_threshold_px
     closed = closures = 0
     for start, stop in closure_segments(frame_phones):
         lo, hi = max(start - 1, 0), min(stop + 1, len(gap), len(true_gap))
-        if hi <= lo or true_gap[lo:hi].min() > threshold_px:
+        if hi <= lo or true_gap[lo:hi].min() > true_threshold_px:
             continue
         closures += 1
         closed += int(gap[lo:hi].min() <= threshold_px)
     return closed, closures
+
+
+def closure_and_open_frames(frame_phones):
+    """The core frames (`CORE_FRACTION` of each segment) of the /p b m/ and of the open vowels of a phone sequence.
+
+    Parameters
+    ----------
+    frame_phones : (T,) str
+
+    Returns
+    -------
+    closed, opened : (T,) bool
+    """
+    labels = [str(label).rstrip("012").upper() for label in frame_phones]
+    core = segment_cores(labels, CORE_FRACTION)
+    classes = np.array([phone_class(label) or "" for label in labels])
+    return core & (classes == "bilabial"), core & (classes == "open_vowel")
+
+
+def closure_threshold(closed_gaps, open_gaps, source):
+    """The closed-lip threshold of one way of measuring the inner-lip gap, from a corpus's own frames.
+
+    Parameters
+    ----------
+    closed_gaps, open_gaps : (n,) and (m,) float
+        Inner-lip gaps (px) at the corpus's /p b m/ and open-vowel core frames (`closure_and_open_frames`).
+    source : str
+        What they were measured on, for the error message.
+
+    Returns
+    -------
+    dict
+        ``closed_gap_px`` and ``open_gap_px`` (medians) and ``threshold_px``: the closed gap plus
+        `CLOSED_OPENING_FRACTION` of the opening from it to the open one.
+
+    Raises
+    ------
+    InputError
+        If the corpus has no /p b m/ or no open vowel, or its open vowels are not more open than its closures.
+    """
+    if len(closed_gaps) == 0 or len(open_gaps) == 0:
+        raise InputError(source, "has no /p b m/ or no open-vowel frame to learn the closed-lip gap from",
+                         "give the corpus sentences with both (any few sentences of English have)")
+    closed, opened = float(np.median(closed_gaps)), float(np.median(open_gaps))
+    if opened <= closed:
+        raise InputError(source, f"opens the lips no wider on open vowels ({opened:.2f} px) than on /p b m/ "
+                         f"({closed:.2f} px)", "check the corpus's alignment and its mouth crop")
+    return {"closed_gap_px": closed, "open_gap_px": opened,
+            "threshold_px": closed + CLOSED_OPENING_FRACTION * (opened - closed)}
+
+
+def corpus_closure_thresholds(model, parameters, frame_phones, reference_points, true_points=None):
+    """The closed-lip thresholds learnt from a corpus: for the synthesized lips and for the true ones.
+
+    The synthesized lips are judged on the scale they are measured on: the lip points carried by the MMM
+    flow (`carried_lip_points`) of the corpus's own analysed frames, which is as closed as this model draws
+    the corpus's closures (the reference frame's gap is its floor). The true lips are judged on the corpus's
+    true points, measured as a held-out sentence's are. Neither reads a held-out sentence.
+
+    Parameters
+    ----------
+    model : MorphableModel
+    parameters : (T, Ks + Kt) float
+        The corpus frames' analysed MMM parameters.
+    frame_phones : (T,) str
+        The corpus's phone of each frame (its alignment).
+    reference_points : (48, 2) float
+        The corpus reference frame's points, in crop pixels.
+    true_points : (T, 48, 2) float, optional
+        The corpus's true points in crop pixels (the demo's truth).
+
+    Returns
+    -------
+    dict
+        ``closure_threshold_px``, ``closed_gap_px``, ``open_gap_px`` (synthesized side) and, with
+        ``true_points``, ``true_closure_threshold_px``, ``true_closed_gap_px``, ``true_open_gap_px``.
+    """
+    closed, opened = closure_and_open_frames(frame_phones)
+    count = min(len(parameters), len(closed))
+    picked = np.flatnonzero((closed | opened)[:count])
+    alpha = model.split(np.asarray(parameters)[picked])[0]
+    gap = inner_gap_px(carried_lip_points(model, alpha, reference_points))
+    learnt = closure_threshold(gap[closed[picked]], gap[opened[picked]], "the corpus's analysed mouth")
+    out = {"closure_threshold_px": learnt["threshold_px"], "closed_gap_px": learnt["closed_gap_px"],
+           "open_gap_px": learnt["open_gap_px"]}
+    if true_points is not None:
+        count = min(len(true_points), len(closed))
+        true_gap = inner_gap_px(np.asarray(true_points)[:count])
+        learnt = closure_threshold(true_gap[closed[:count]], true_gap[opened[:count]], "the corpus's true lips")
+        out.update(true_closure_threshold_px=learnt["threshold_px"], true_closed_gap_px=learnt["closed_gap_px"],
+                   true_open_gap_px=learnt["open_gap_px"])
+    return out
+
+
+def measure_closure_thresholds(morphable_path, analysis_paths, labels_path, info_path, points_path, motion_path,
+                               corpus_truth_path=None):
+    """`corpus_closure_thresholds` of the workflow's corpus files.
+
+    Parameters
+    ----------
+    morphable_path : str or Path
+    analysis_paths : list of str or Path
+        The corpus's MMM analysis chunks.
+    labels_path : str or Path
+        Its frame phones (``results/corpus/frame_phones.tsv``).
+    info_path, points_path, motion_path : str or Path
+        Its info (sizes), the 48 points of its first frame (source pixels) and its head motion (mouth box).
+    corpus_truth_path : str or Path, optional
+        The demo's truth of the corpus (``results/demo/truth/corpus.npz``), for the true lips' threshold.
+
+    Returns
+    -------
+    dict
+    """
+    import json
+    from pathlib import Path
+
+    from talkmesh.io.records import read_npz
+    from talkmesh.io.textgrid import read_frame_labels
+    from talkmesh.mmm.synthesis import read_analysis
+    from talkmesh.tracking.point_sets import load_points
+
+    model = morphable.load_model(morphable_path)
+    parameters, _ = read_analysis(analysis_paths)
+    info = json.loads(Path(info_path).read_text(encoding="utf-8"))
+    box = np.asarray(read_npz(motion_path, "estimate the head motion again", keys=("mouth_box",))["mouth_box"])
+    size = tuple(info["analysis_size"])
+    reference = to_analysis_pixels(load_points(points_path), info["source_size"], size) - box[:2]
+    true_points = None
+    if corpus_truth_path is not None:
+        truth = read_npz(corpus_truth_path, "rebuild the demo", keys=("homography", "points", "image_size"))
+        full = tuple(int(v) for v in truth["image_size"])
+        homographies = homography_fit.scale_homographies(truth["homography"], full, size)
+        points = to_analysis_pixels(truth["points"], full, size)
+        true_points = np.stack([_apply_inverse(h, p) for h, p in zip(homographies, points)]) - box[:2]
+    return corpus_closure_thresholds(model, parameters, read_frame_labels(labels_path), reference, true_points)
 
 
 def lag_frames(opening, true_opening, max_lag=MAX_LAG_FRAMES):
@@ -239,7 +390,8 @@ def lag_frames(opening, true_opening, max_lag=MAX_LAG_FRAMES):
     return best
 
 
-def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_points, frame_phones):
+def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_points, frame_phones,
+                     closure_thresholds=None):
     """The measures of one synthesized mouth sequence against the truth.
 
     Parameters
@@ -256,6 +408,8 @@ def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_poi
         The corpus reference frame's points in crop pixels.
     frame_phones : (T',) str
         The true phone of each frame.
+    closure_thresholds : dict, optional
+        `corpus_closure_thresholds` of the corpus (without: `CLOSED_GAP_FRACTION` of the mouth width, both sides).
 
     Returns
     -------
@@ -274,7 +428,11 @@ def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_poi
     lips = list(LIP_POINTS)
     error = np.linalg.norm(points[:, lips] - np.asarray(true_points)[:count, lips], axis=-1)
     gap, true_gap = inner_gap_px(points), inner_gap_px(np.asarray(true_points)[:count])
-    closed, closures = closures_closed(gap, true_gap, list(frame_phones)[:count], CLOSED_GAP_FRACTION * width)
+    threshold = true_threshold = CLOSED_GAP_FRACTION * width
+    if closure_thresholds is not None:
+        threshold = closure_thresholds["closure_threshold_px"]
+        true_threshold = closure_thresholds.get("true_closure_threshold_px", threshold)
+    closed, closures = closures_closed(gap, true_gap, list(frame_phones)[:count], threshold, true_threshold)
     return {"mouth_psnr_db": float(np.mean(psnr)), "mouth_ssim": float(np.mean(similarity)),
             "lip_landmark_error_percent": float(100 * error.mean() / width),
             "lip_landmark_error_p95_percent": float(100 * np.percentile(error, 95) / width),
@@ -284,7 +442,7 @@ def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_poi
 
 
 def measure_utterance(truth_path, render_path, stabilized_path, motion_path, info_path, points_path,
-                      morphable_path, synthesized, face_path=None):
+                      morphable_path, synthesized, face_path=None, closure_thresholds=None):
     """Every synthesized version of one held-out sentence against its true render.
 
     Parameters
@@ -301,6 +459,9 @@ def measure_utterance(truth_path, render_path, stabilized_path, motion_path, inf
         Per version name (``"trajectory"``, ``"viseme_lookup"``), what the workflow synthesized.
     face_path : str or Path, optional
         The pasted face video, measured in the mouth mask too (``face_mouth_psnr_db``).
+    closure_thresholds : dict, optional
+        `measure_closure_thresholds` of the corpus: the closures are judged by them, and they are written
+        beside the figures.
 
     Returns
     -------
@@ -326,7 +487,7 @@ def measure_utterance(truth_path, render_path, stabilized_path, motion_path, inf
         crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
         parameters = read_npz(parameters_path, "synthesize this mouth again")["parameters"]
         measured = sequence_metrics(model, crops, model.split(parameters)[0], true_crops, true_points, reference,
-                                    truth["frame_phone"])
+                                    truth["frame_phone"], closure_thresholds)
         figures["frames"], figures["closures"] = measured.pop("frames"), measured.pop("closures")
         figures.update({f"{name}_{key}": value for key, value in measured.items()})
     if face_path is not None:
@@ -334,7 +495,7 @@ def measure_utterance(truth_path, render_path, stabilized_path, motion_path, inf
         psnr = [morphable.psnr_db(morphable.to_float_image(frame[y0:y1, x0:x1]), true_crops[index], model.mask)
                 for index, _, frame in VideoReader(face_path) if index < len(true_crops)]
         figures["face_mouth_psnr_db"] = float(np.mean(psnr))
-    return figures
+    return figures | dict(closure_thresholds or {})
 
 
 def summarize(per_utterance):

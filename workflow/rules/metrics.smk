@@ -101,9 +101,12 @@ rule metrics_speech_summary:
 rule metrics_speech_video:
     """The synthesized mouth of a demo held-out sentence, and the viseme-lookup baseline's, frame by frame
     against the true render brought into the corpus's stabilized frame: mouth PSNR/SSIM, lip-landmark error,
-    /p b m/ closures, audio-video lag."""
+    /p b m/ closures (closed-lip thresholds learnt from the corpus's own frames), audio-video lag."""
     input:
         truth=f"{DEMO}/truth/heldout/{{utt}}.npz",
+        corpus_truth=f"{DEMO}/truth/corpus.npz",
+        analysis=analysis_chunk_files(),
+        labels="results/corpus/frame_phones.tsv",
         render=f"{DEMO}/heldout/{{utt}}/video.mp4",
         stabilized="results/corpus/stabilized.mkv",
         motion="results/corpus/head_motion.npz",
