@@ -37,9 +37,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import write_result  # noqa: E402
+from talkmesh.core.settings import TrajectorySettings  # noqa: E402
 from talkmesh.corpus.digitize import read_frame_labels  # noqa: E402
 from talkmesh.io.video import VideoReader, read_frames  # noqa: E402
-from talkmesh.mmm import analysis, morphable, phones, synthesis, trajectory, warp  # noqa: E402
+from talkmesh.mmm import analysis, morphable, phones, trajectory, warp  # noqa: E402
 from talkmesh.report import mouth_metrics
 from talkmesh.tracking.point_sets import load_points  # noqa: E402
 
@@ -106,17 +107,17 @@ def synthesis_speed(model, parameters, threads):
 
 def trained_models(parameters, labels, masks, sets):
     """Phoneme models as the mmm_train rule makes them, with the workflow's default trajectory settings."""
-    settings = synthesis.TRAJECTORY_DEFAULTS
+    settings = TrajectorySettings()
     models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
-                                           order=settings["order"], core_fraction=settings["core_fraction"],
-                                           prior_frames=settings["prior_frames"])
-    models = dataclasses.replace(models, closure_weight=settings["closure_weight"])
+                                           order=settings.order, core_fraction=settings.core_fraction,
+                                           prior_frames=settings.prior_frames)
+    models = dataclasses.replace(models, closure_weight=settings.closure_weight)
     tune = [(labels[a:b], parameters[a:b]) for a, b in sets["tune"]]
     started = time.perf_counter()
-    trained, report = trajectory.train(models, tune, iterations=settings["iterations"],
-                                       variance_pull=settings["variance_pull"],
-                                       train_variances=settings["train_variances"],
-                                       per_dimension=settings["per_dimension_smoothness"])
+    trained, report = trajectory.train(models, tune, iterations=settings.iterations,
+                                       variance_pull=settings.variance_pull,
+                                       train_variances=settings.train_variances,
+                                       per_dimension=settings.per_dimension_smoothness)
     return models, trained, report, time.perf_counter() - started
 
 

@@ -44,3 +44,26 @@ def test_snakemake_stops_at_start_up_on_a_wrong_key(repo_root, tmp_path):
     assert "config key demo.seed" in result.stdout + result.stderr
     assert not (tmp_path / "results").exists()
 
+
+
+@pytest.mark.parametrize("section", ["mmm.trajectory", "meshik"])
+def test_the_schema_config_yaml_and_the_settings_objects_give_the_same_defaults(defaults, section):
+    """config.yaml and the schema document each default; the library's settings object repeats it: all agree."""
+    import dataclasses
+
+    from talkmesh.core.settings import SECTIONS
+
+    config, schema_path = defaults
+    schema = yaml.safe_load(schema_path.read_text())
+    values, properties = config, schema
+    for key in section.split("."):
+        values, properties = values[key], properties["properties"][key]
+    settings = SECTIONS[section]
+    fields = {field.name: field.default if field.default is not dataclasses.MISSING else field.default_factory()
+              for field in dataclasses.fields(settings)}
+    assert set(values) == set(fields) | set(settings.OTHER_KEYS)  # every key is a setting or named as another
+    documented = {key: spec["default"] for key, spec in properties["properties"].items() if "default" in spec}
+    assert set(fields) <= set(documented)
+    for name, default in fields.items():
+        assert default == values[name] == documented[name], f"{section}.{name}"
+    assert all(documented[key] == values[key] for key in documented)

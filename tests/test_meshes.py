@@ -18,6 +18,7 @@ from talkmesh.meshik.examples import (
     load_mesh,
     read_vertex_ids,
     simplify_examples,
+    tell_duplicates_apart,
 )
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -131,6 +132,78 @@ def test_simplify_examples_keeps_a_vertex_subset_shared_by_all_examples():
     dropped = np.setdiff1d(np.arange(len(vertices)), result.vertex_ids)[:1]
     with pytest.raises(InputError, match="removed by simplification"):
         result.remap(dropped)
+
+
+def seamed_sheet():
+    """A wavy sheet cut along one column: the right part's triangles use copies of the seam's vertices (at the
+    same positions in the neutral), and an expression lifts the right part, copies included. Returns the
+    example set, the seam's ids, their copies' ids and each vertex's side (0 left, 1 right)."""
+    columns, rows = 12, 10
+    vertices, faces = wavy_grid(columns, rows)
+    ids = np.arange(columns * rows).reshape(columns, rows)
+    seam, copies = ids[6], np.arange(len(vertices), len(vertices) + rows)
+    vertices = np.vstack([vertices, vertices[seam]])
+    right = np.isin(faces, ids[7:]).any(axis=1)
+    to_copy = np.arange(len(vertices))
+    to_copy[seam] = copies
+    faces = np.where(right[:, None], to_copy[faces], faces)
+    side = np.zeros(len(vertices), np.int64)
+    side[ids[7:].ravel()] = side[copies] = 1
+    lifted = vertices + np.outer(side, [0.0, 0.0, 0.2])
+    examples = ExampleSet(names=("neutral", "lifted"), vertices=np.stack([vertices, lifted]), faces=faces,
+                          reference=0)
+    return examples, seam, copies, side
+
+
+def test_tell_duplicates_apart_moves_only_the_second_and_later_vertex_at_a_position():
+    examples, _, copies, _ = seamed_sheet()
+    apart = tell_duplicates_apart(examples.neutral)
+    moved = np.flatnonzero((apart != examples.neutral).any(axis=1))
+    np.testing.assert_array_equal(moved, copies)
+    assert len(np.unique(apart, axis=0)) == len(apart)
+    assert np.abs(apart - examples.neutral).max() < 1e-8
+
+
+def test_simplify_keeps_vertices_that_share_a_position_apart_with_their_own_triangles_and_motion():
+    examples, seam, copies, side = seamed_sheet()
+    result = simplify_examples(examples, 60, keep=[seam[4], copies[4]])
+    simplified = result.examples
+    assert len(result.vertex_ids) < 0.6 * examples.vertices.shape[1]
+    # both the seam and its copies survive (they are on the boundary) and each is found back
+    assert np.isin(seam, result.vertex_ids).all() and np.isin(copies, result.vertex_ids).all()
+    np.testing.assert_array_equal(result.vertex_ids[result.remap([seam[4], copies[4]])], [seam[4], copies[4]])
+    np.testing.assert_array_equal(simplified.vertices, examples.vertices[:, result.vertex_ids])
+    # no triangle joins the two sides: the cut is still there
+    assert (np.ptp(side[result.vertex_ids][simplified.faces], axis=1) == 0).all()
+    check_triangles(simplified.neutral, simplified.faces, "simplified")
+
+
+@pytest.mark.data
+def test_the_whole_ict_head_as_shipped_simplifies_to_3200_vertices_and_maps_back(tmp_path):
+    from talkmesh.meshik.animate import prepare_examples
+    from talkmesh.studio.real_rig import ICT_FACE_AREA, features_from_ibug68
+
+    ict = real_data("meshes", "ict-facekit")
+    folder = tmp_path / "ict"
+    folder.mkdir()
+    for path in (ict / "generic_neutral_mesh.obj", ict / "expressions" / "jawOpen.obj",
+                 ict / "expressions" / "eyeBlink_L.obj"):
+        (folder / path.name).symlink_to(path)
+    neutral, _ = read_obj(ict / "generic_neutral_mesh.obj")
+    _, counts = np.unique(neutral, axis=0, return_counts=True)
+    assert (counts > 1).sum() == 123  # as shipped: 123 positions shared by two to eight vertices
+    landmarks = json.loads((ict / "vertex_indices.json").read_text())["idx_to_landmark_verts"]
+    handles = features_from_ibug68(landmarks, neutral, np.arange(*ICT_FACE_AREA))
+    (folder / "features.json").write_text(json.dumps(handles.tolist()))
+    prepare_examples(folder, folder / "features.json", tmp_path / "examples.npz", reference="generic_neutral_mesh",
+                     simplify_to=3200)
+    prepared = np.load(tmp_path / "examples.npz")
+    source_ids = prepared["source_ids"]
+    assert 3100 <= len(source_ids) <= 3300
+    np.testing.assert_array_equal(source_ids[prepared["handles"]], handles)
+    full = np.stack([read_obj(folder / f"{name}.obj")[0] for name in prepared["names"]])
+    np.testing.assert_array_equal(prepared["vertices"], full[:, source_ids])
+    check_triangles(prepared["vertices"][int(prepared["reference"])], prepared["faces"], "ICT simplified")
 
 
 @pytest.mark.data

@@ -93,8 +93,9 @@ def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_mod
     labels, weights = corpus()
     write_labels(tmp_path / "corpus_phones.tsv", labels)
     np.savez(tmp_path / "weights.npz", weights=weights[:-5])
-    with pytest.raises(InputError, match=r"weights\.npz.*frames.*track_corpus"):
+    with pytest.raises(InputError, match=r"weights\.npz.*frames.*corpus animation again") as error:
         synthesis.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz")
+    assert error.value.stale == str(tmp_path / "weights.npz")  # the stage layer adds the rule to rerun
     assert not (tmp_path / "model.npz").exists()
 
 

@@ -38,7 +38,7 @@ def models():
     corpus = smooth_corpus()
     labels = np.concatenate([labels for labels, _ in corpus])
     parameters = np.concatenate([z for _, z in corpus])
-    return trajectory.fit_phoneme_models(parameters, labels, smoothness=0.5)
+    return trajectory.fit_phoneme_models(parameters, labels, smoothness=0.5, core_fraction=1.0, prior_frames=0)
 
 
 def test_phoneme_models_are_the_sample_statistics_per_phone(models):
@@ -200,8 +200,8 @@ def test_targets_from_segment_cores_are_not_pulled_by_the_transitions():
     corpus = smooth_corpus(seed=2, sentences=20)
     labels = np.concatenate([labels for labels, _ in corpus])
     parameters = np.concatenate([z for _, z in corpus])
-    whole = trajectory.fit_phoneme_models(parameters, labels)
-    cores = trajectory.fit_phoneme_models(parameters, labels, core_fraction=0.34)
+    whole = trajectory.fit_phoneme_models(parameters, labels, core_fraction=1.0, prior_frames=0)
+    cores = trajectory.fit_phoneme_models(parameters, labels, core_fraction=0.34, prior_frames=0)
     for phone in ("M", "AA"):
         error_whole = np.abs(whole.lookup(phone)[0] - TARGETS[phone]).max()
         error_cores = np.abs(cores.lookup(phone)[0] - TARGETS[phone]).max()
@@ -213,8 +213,8 @@ def test_a_phone_seen_in_few_frames_leans_on_its_class():
     parameters = np.zeros((len(labels), DIMENSIONS))
     parameters[4:16] = [-2.0, 0.5, 0.0]
     parameters[16] = [-1.0, 1.5, 0.0]  # one P frame, off the bilabial class
-    alone = trajectory.fit_phoneme_models(parameters, labels)
-    leaning = trajectory.fit_phoneme_models(parameters, labels, prior_frames=3)
+    alone = trajectory.fit_phoneme_models(parameters, labels, core_fraction=1.0, prior_frames=0)
+    leaning = trajectory.fit_phoneme_models(parameters, labels, core_fraction=1.0, prior_frames=3)
     bilabial = leaning.class_means[leaning.class_names.index("bilabial")]
     p = leaning.phones.index("P")
     np.testing.assert_allclose(leaning.means[p], (parameters[16] + 3 * bilabial) / 4)
@@ -251,7 +251,8 @@ def test_means_fitted_through_the_smoother_reproduce_sentences_better_than_sampl
     corpus = smooth_corpus(seed=3, sentences=16)
     train, held_out = corpus[:10], corpus[10:]
     labels = np.concatenate([labels for labels, _ in train])
-    models = trajectory.fit_phoneme_models(np.concatenate([z for _, z in train]), labels, smoothness=2.0)
+    models = trajectory.fit_phoneme_models(np.concatenate([z for _, z in train]), labels, smoothness=2.0,
+                                           core_fraction=1.0, prior_frames=0)
     fitted = trajectory.fit_means(models, train, pull=1.0)
     assert fitted.means.shape == models.means.shape
     loss = {name: trajectory.trajectory_loss(m, held_out, with_gradient=False)[0]

@@ -1,8 +1,13 @@
-"""Validating the workflow configuration against its JSON Schema, with messages that name the key."""
+"""The workflow configuration: validated against its JSON Schema (messages that name the key), and one typed,
+frozen settings object per section the library takes (`TrajectorySettings`, `MeshikSettings`).
+
+``config.yaml`` and ``workflow/schemas/config.schema.yaml`` document the defaults; the dataclasses repeat them so
+the library runs without a config, and ``tests/test_config.py`` fails when the three drift apart.
+"""
+import dataclasses
 import re
 from pathlib import Path
 
-import jsonschema
 import yaml
 
 from talkmesh.core.errors import InputError
@@ -24,6 +29,8 @@ def validate_config(config, schema_path):
     schema_path : str or Path
         The JSON Schema (YAML) to check against.
     """
+    import jsonschema  # validation only: the settings objects stay light to import
+
     schema = load_schema(schema_path)
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda error: (len(error.path), list(map(str, error.path))))
@@ -49,17 +56,81 @@ def validate_config(config, schema_path):
                      f"give a value that fits {Path(schema_path).name} (see config.yaml for an example)")
 
 
+@dataclasses.dataclass(frozen=True)
+class TrajectorySettings:
+    """The ``mmm.trajectory`` section: phone targets to trajectories (`talkmesh.mmm.synthesis.train`; each key is
+    documented in config.yaml). Its defaults are the workflow's."""
+
+    order: int = 2
+    core_fraction: float = 0.34
+    prior_frames: float = 5
+    closure_weight: float = 3
+    per_dimension_smoothness: bool = True
+    train_variances: bool = True
+    iterations: int = 100
+    variance_pull: float = 0.01
+    means_pull: float | None = 3
+
+    # keys of the config section that are not settings of this object
+    OTHER_KEYS = ()
+
+    @classmethod
+    def from_config(cls, config):
+        """The settings of a validated configuration."""
+        return cls(**config["mmm"]["trajectory"])
+
+
+def _speech_point_weights():
+    """The speech handles freed by default: the jaw line and chin, which the synthesized face video tracks
+    poorly, and the inner lip corners, out of sight where the lips meet."""
+    return {name: 0 for name in ("right_cheek", "right_jaw_upper", "right_jaw", "right_chin", "chin", "left_chin",
+                                 "left_jaw", "left_jaw_upper", "left_cheek", "lip_inner_right_corner",
+                                 "lip_inner_left_corner")}
+
+
+@dataclasses.dataclass(frozen=True)
+class MeshikSettings:
+    """The ``meshik`` section's solver settings for one kind of input: keyword arguments of
+    :func:`talkmesh.meshik.animate.animate` (each key documented in config.yaml). Its defaults are the workflow's
+    for speech; :meth:`from_config` applies the ``drive`` and ``corpus`` overrides."""
+
+    space: str = "linear"
+    constraint_weight: float | None = 0.01
+    weight_bounds: list | None = None
+    depth: str = "blend"
+    smoothing: float = 0.0
+    point_weights: dict | None = dataclasses.field(default_factory=_speech_point_weights)
+
+    # keys of the config section that are not settings of this object: where speech meshes come from, and the
+    # overrides of drive videos and of the corpus animation
+    OTHER_KEYS = ("speech_from", "drive", "corpus")
+
+    @classmethod
+    def from_config(cls, config, kind):
+        """The settings for ``kind`` ("speech", "drive" or "corpus") of a validated configuration: drive videos
+        take the section's ``drive`` overrides, the corpus video's own animation those and then its ``corpus``
+        overrides."""
+        section = config["meshik"]
+        settings = {field.name: section[field.name] for field in dataclasses.fields(cls) if field.name in section}
+        if kind in ("drive", "corpus"):
+            settings.update(section.get("drive") or {})
+        if kind == "corpus":
+            settings.update(section.get("corpus") or {})
+        return cls(**settings)
+
+    def as_arguments(self):
+        """The settings as a dict of :func:`talkmesh.meshik.animate.animate` keyword arguments."""
+        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)}
+
+
+# the config sections the library takes as settings objects, by their dotted key
+SECTIONS = {"mmm.trajectory": TrajectorySettings, "meshik": MeshikSettings}
+
+
 def meshik_settings(config, kind):
-    """The meshik section's solver settings for one kind of input ("speech", "drive" or "corpus"): drive videos
-    take its ``drive`` overrides, the corpus video's own animation those and then its ``corpus`` overrides. A dict
-    of :func:`talkmesh.meshik.animate` keyword arguments."""
-    section = config["meshik"]
-    settings = {key: value for key, value in section.items() if key not in ("drive", "corpus", "speech_from")}
-    if kind in ("drive", "corpus"):
-        settings.update(section.get("drive") or {})
-    if kind == "corpus":
-        settings.update(section.get("corpus") or {})
-    return settings
+    """The meshik section's solver settings for one kind of input ("speech", "drive" or "corpus"), as
+    :func:`talkmesh.meshik.animate.animate` keyword arguments (a rule's ``params:``): :meth:`MeshikSettings.from_config`."""
+    return MeshikSettings.from_config(config, kind).as_arguments()
 
 
 def _check_point_weights(config):

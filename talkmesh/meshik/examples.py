@@ -294,6 +294,11 @@ def simplify_examples(example_set, target_vertices, keep=()):
     hold for every example. The boundary is preserved, and the triangles around ``keep`` vertices are
     left out of the decimation so that those vertices survive.
 
+    Vertices that share one position in the reference (the ICT Face Model's eyelash, lacrimal and occlusion
+    layers touch its lids at 123 such places, and 115 of them come apart in some expression) are not merged:
+    the decimation sees them moved apart by a step far below any edge (:func:`tell_duplicates_apart`), so each
+    keeps its own triangles and every example its own motion, and the match back finds each one.
+
     Parameters
     ----------
     example_set : ExampleSet
@@ -317,7 +322,8 @@ def simplify_examples(example_set, target_vertices, keep=()):
         return Simplification(example_set, np.arange(len(reference_vertices)))
     unlocked = ~np.isin(faces, keep).any(axis=1)
     mesh_set = pymeshlab.MeshSet()
-    mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=reference_vertices, face_matrix=faces.astype(np.int32),
+    told_apart = tell_duplicates_apart(reference_vertices)
+    mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=told_apart, face_matrix=faces.astype(np.int32),
                                      f_scalar_array=unlocked.astype(np.float64)))
     mesh_set.compute_selection_by_condition_per_face(condselect="fq > 0.5")
     # The face target applies to the selected (unlocked) triangles; the locked ones stay as they are.
@@ -326,7 +332,7 @@ def simplify_examples(example_set, target_vertices, keep=()):
         preserveboundary=True, preservenormal=True, preservetopology=True, optimalplacement=False,
         planarquadric=True, selected=True, autoclean=True)
     decimated = mesh_set.current_mesh()
-    vertex_ids = _match_vertices(reference_vertices, decimated.vertex_matrix())
+    vertex_ids = _match_vertices(told_apart, decimated.vertex_matrix())
     new_id_of = np.full(len(reference_vertices), -1, dtype=np.int64)
     new_id_of[vertex_ids] = np.arange(len(vertex_ids))
     if (new_id_of[keep] < 0).any():
@@ -354,6 +360,35 @@ def _face_count_for(faces, vertex_count):
     return 2 * (vertex_count - euler_characteristic) - boundary_edges
 
 
+def tell_duplicates_apart(vertices, step=1e-9):
+    """A copy of the vertices in which those sharing one position are moved apart, the others left as they are.
+
+    The second vertex at a position moves by ``step`` times the bounding-box diagonal along one fixed direction,
+    the third by twice that, and so on: on the ICT Face Model (a 47.5 cm diagonal) 5e-8 cm, 10^5 times below its
+    shortest edge (5.8e-3 cm) and 10^7 times above float64 rounding there.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    _, group, counts = np.unique(vertices, axis=0, return_inverse=True, return_counts=True)
+    group = group.ravel()
+    if (counts == 1).all():
+        return vertices.copy()
+    order = np.argsort(group, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.empty(len(vertices), dtype=np.int64)
+    rank[order] = np.arange(len(vertices)) - starts[group[order]]
+    direction = np.array([3.0, 2.0, 1.0]) / np.sqrt(14.0)
+    diagonal = np.linalg.norm(np.ptp(vertices, axis=0))
+    return vertices + (rank * step * diagonal)[:, None] * direction
+
+
 def _match_vertices(input_vertices, output_vertices):
     """Input id of every output vertex, by exact coordinate match.
 
@@ -364,10 +399,6 @@ def _match_vertices(input_vertices, output_vertices):
     distances, ids = cKDTree(input_vertices).query(output_vertices, k=2)
     if distances[:, 0].max() > 0:
         raise RuntimeError("decimation moved a vertex off the input vertices; optimalplacement must be False")
-    ambiguous = distances[:, 1] == 0
-    if ambiguous.any():
-        first = int(np.flatnonzero(ambiguous)[0])
-        raise InputError("meshes.simplify_to", f"input vertices {ids[first].tolist()} of the reference share one "
-                                               "position, so the decimated mesh cannot be matched back to them",
-                         "merge duplicate vertices in every example, or set meshes.simplify_to to null")
+    if (distances[:, 1] == 0).any():
+        raise RuntimeError("two input vertices share a position; simplify_examples tells them apart first")
     return ids[:, 0].astype(np.int64)

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 
 from talkmesh.core.errors import InputError
+from talkmesh.core.settings import TrajectorySettings
 from talkmesh.corpus.digitize import read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
@@ -40,19 +41,13 @@ def read_analysis(chunk_paths):
     return parameters, psnr
 
 
-TRAJECTORY_DEFAULTS = {"order": 2, "core_fraction": 0.34, "prior_frames": 5.0, "closure_weight": 3.0,
-                       "per_dimension_smoothness": True, "train_variances": True, "iterations": 100,
-                       "variance_pull": 0.01, "means_pull": 3.0}
-"""The ``mmm.trajectory`` settings of config.yaml, as `train` takes them."""
-
-
 def train(analysis_paths, labels_path, out_path, settings=None):
     """Phoneme models from the training sentences, trained on the tuning ones; measured on the test ones.
 
     Parameters
     ----------
-    settings : dict, optional
-        The ``mmm.trajectory`` settings (`TRAJECTORY_DEFAULTS` fills what is missing): smoothness ``order``,
+    settings : talkmesh.core.settings.TrajectorySettings, optional
+        The ``mmm.trajectory`` settings (the defaults when None): smoothness ``order``,
         the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
         in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
         ``train_variances``, L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
@@ -84,7 +79,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False):
         One row per corpus frame.
     labels : (T,) str
         The frame phones.
-    settings : dict, optional
+    settings : talkmesh.core.settings.TrajectorySettings, optional
         As for :func:`train`.
     shared_scale : bool
         Measure the trajectory error of all dimensions in one unit (the RMS of their standard deviations)
@@ -97,12 +92,12 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False):
         The trained models, and figures: the test sentences' trajectory error before and after training
         (normalized RMS), the trained smoothness's median, the test frame count.
     """
-    settings = {**TRAJECTORY_DEFAULTS, **(settings or {})}
+    settings = settings or TrajectorySettings()
     masks, sets = phones.corpus_split(labels)
     models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
-                                           order=settings["order"], core_fraction=settings["core_fraction"],
-                                           prior_frames=settings["prior_frames"])
-    models = dataclasses.replace(models, closure_weight=float(settings["closure_weight"]))
+                                           order=settings.order, core_fraction=settings.core_fraction,
+                                           prior_frames=settings.prior_frames)
+    models = dataclasses.replace(models, closure_weight=float(settings.closure_weight))
     if shared_scale:
         models = dataclasses.replace(models, scale=np.full(models.dimensions, np.sqrt(np.mean(models.scale ** 2))))
 
@@ -111,16 +106,16 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False):
 
     def fit(start):
         return trajectory.train(start, pairs(sets["tune"]), validation=pairs(sets["test"]),
-                                iterations=settings["iterations"], variance_pull=settings["variance_pull"],
-                                train_variances=settings["train_variances"],
-                                per_dimension=settings["per_dimension_smoothness"])
+                                iterations=settings.iterations, variance_pull=settings.variance_pull,
+                                train_variances=settings.train_variances,
+                                per_dimension=settings.per_dimension_smoothness)
 
     untrained = models  # the sample means at the starting smoothness, for the figures
     trained, report = fit(models)
-    if settings["means_pull"] is not None:
+    if settings.means_pull is not None:
         # targets through the smoother, fitted on the sentences the sample means came from; then the smoothness
         # and variances again, from their sample values, for the new targets
-        refit = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings["means_pull"]))
+        refit = trajectory.fit_means(trained, pairs(sets["train"]), pull=float(settings.means_pull))
         models = dataclasses.replace(models, means=refit.means, sample_means=refit.sample_means)
         trained, report = fit(models)
     count = sum(b - a for a, b in sets["test"]) * models.dimensions
@@ -192,7 +187,7 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
         npz with ``weights (T, k)``: the example weights of every corpus frame.
     labels_path : str or Path
         The corpus frame phones (T rows).
-    settings : dict, optional
+    settings : talkmesh.core.settings.TrajectorySettings, optional
         As for :func:`train` (the ``mmm.trajectory`` settings).
 
     Returns

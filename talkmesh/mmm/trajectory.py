@@ -27,6 +27,7 @@ from scipy.linalg import solveh_banded
 from scipy.optimize import minimize
 
 from talkmesh.core.errors import InputError
+from talkmesh.core.settings import TrajectorySettings
 from talkmesh.mmm.phones import SILENCE, durations, phone_class, segments
 
 log = logging.getLogger("talkmesh")
@@ -177,9 +178,11 @@ def segment_cores(labels, fraction):
     return mask
 
 
-def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=2, core_fraction=1.0,
-                       prior_frames=0.0):
+def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=TrajectorySettings.order,
+                       core_fraction=TrajectorySettings.core_fraction, prior_frames=TrajectorySettings.prior_frames):
     """Per-phoneme means and diagonal variances of analysed corpus parameters.
+
+    ``order``, ``core_fraction`` and ``prior_frames`` default to the workflow's (`TrajectorySettings`).
 
     Parameters
     ----------

@@ -40,18 +40,23 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      space: {enum: [linear, nonlinear]}
-      speech_from: {enum: [corpus_animation, face_video]}
-      constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0}
-      weight_bounds: &weight_bounds
-        oneOf:
-          - type: "null"
-          - {type: array, items: {type: number}, minItems: 2, maxItems: 2}
-      depth: {enum: [blend, free]}
-      smoothing: {type: number, minimum: 0, maximum: 1}
-      point_weights: &point_weights
-        type: ["object", "null"]
-        additionalProperties: {type: number, minimum: 0}
+      space: {enum: [linear, nonlinear], default: linear}
+      speech_from: {enum: [corpus_animation, face_video], default: corpus_animation}
+      constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
+      weight_bounds:
+        <<: &weight_bounds
+          oneOf:
+            - type: "null"
+            - {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+        default: null
+      depth: {enum: [blend, free], default: blend}
+      smoothing: {type: number, minimum: 0, maximum: 1, default: 0.0}
+      point_weights:
+        <<: &point_weights
+          type: ["object", "null"]
+          additionalProperties: {type: number, minimum: 0}
+        default: {right_cheek: 0, right_jaw_upper: 0, right_jaw: 0, right_chin: 0, chin: 0, left_chin: 0, left_jaw: 0,
+                  left_jaw_upper: 0, left_cheek: 0, lip_inner_right_corner: 0, lip_inner_left_corner: 0}
       drive: &overrides
         type: ["object", "null"]
         additionalProperties: false
@@ -112,15 +117,15 @@ properties:
         type: object
         additionalProperties: false
         properties:
-          order: {enum: [1, 2]}
-          core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
-          prior_frames: {type: number, minimum: 0}
-          closure_weight: {type: number, exclusiveMinimum: 0}
-          per_dimension_smoothness: {type: boolean}
-          train_variances: {type: boolean}
-          iterations: {type: integer, minimum: 0, maximum: 10000}
-          variance_pull: {type: number, minimum: 0}
-          means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
+          order: {enum: [1, 2], default: 2}
+          core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.34}
+          prior_frames: {type: number, minimum: 0, default: 5}
+          closure_weight: {type: number, exclusiveMinimum: 0, default: 3}
+          per_dimension_smoothness: {type: boolean, default: true}
+          train_variances: {type: boolean, default: true}
+          iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
+          variance_pull: {type: number, minimum: 0, default: 0.01}
+          means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: 3}
   export:
     type: object
     additionalProperties: false

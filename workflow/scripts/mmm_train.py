@@ -1,9 +1,10 @@
 """Snakemake adapter for the mmm_train rule."""
+from talkmesh.core.settings import TrajectorySettings
 from talkmesh.io.records import write_json
 from talkmesh.mmm.synthesis import train
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
     figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model,
-                    settings=snakemake.params.trajectory)
+                    settings=TrajectorySettings(**snakemake.params.trajectory))
     write_json(snakemake.output.metrics, figures)
