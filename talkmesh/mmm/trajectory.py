@@ -180,9 +180,7 @@ def segment_cores(labels, fraction):
 
 def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, order=TrajectorySettings.order,
                        core_fraction=TrajectorySettings.core_fraction, prior_frames=TrajectorySettings.prior_frames):
-    """Per-phoneme means and diagonal variances of analysed corpus parameters.
-
-    ``order``, ``core_fraction`` and ``prior_frames`` default to the workflow's (`TrajectorySettings`).
+    """Per-phoneme means and diagonal variances of analysed corpus parameters (defaults: `TrajectorySettings`).
 
     Parameters
     ----------
