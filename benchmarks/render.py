@@ -20,7 +20,7 @@ import numpy as np
 
 from benchmarks.common import write_result
 from talkmesh.core.geometry import vertex_normals
-from talkmesh.studio.render import Camera, rasterize, shade
+from talkmesh.core.render import Camera, rasterize, shade
 
 WIDTH, HEIGHT = 640, 480
 

@@ -4,7 +4,7 @@ Packages, lowest first; a module imports only from its own package and those abo
 data), never from one below (nearer the workflow). ``tests/test_layout.py`` checks it.
 
 - ``talkmesh.core``: the one user-error type, progress logging, the workflow settings, the 48 feature points,
-  shared geometry.
+  shared geometry, the renderer (the studio films with it; automatic feature vertices render meshes with it).
 - ``talkmesh.io``: one module per file format (ply, obj, exr, textgrid, video, audio, usd, gltf, records), and the
   streamed frame and flow sources the stages read.
 - ``talkmesh.corpus``: the corpus stages: digitize, speech synthesis (espeak) and forced alignment, head motion
@@ -16,7 +16,7 @@ data), never from one below (nearer the workflow). ``tests/test_layout.py`` chec
 - ``talkmesh.meshik``: example meshes, MeshIK (deformation gradients, the solver, its baselines), the 2D-to-mesh
   constraints, and a clip's meshes frame by frame. ``talkmesh.meshik.MeshIK`` is the public solver.
 - ``talkmesh.export``: blendshape fits and glTF, ARKit and Live Link curves, the timeline, Blender.
-- ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, renderer, film, truth).
+- ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, film, truth).
 - ``talkmesh.report``: measures against the demo truth, figures and the preview video.
 - ``talkmesh.stages``: one module per workflow rules file, the rules' work, the rule to rerun for a stale file and
   each rule's library-code digest; the only package that names a rule.

@@ -8,6 +8,7 @@ from conftest import real_data
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_INDEX
+from talkmesh.core.render import rasterize
 from talkmesh.io.ply import write_ply
 from talkmesh.studio import performance
 from talkmesh.studio.film import Filming
@@ -21,7 +22,6 @@ from talkmesh.studio.real_rig import (
     load_blendshape_rig,
     make_rig,
 )
-from talkmesh.studio.render import rasterize
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,11 +1,11 @@
-"""Tests for talkmesh.studio.render: coverage rules, z-buffer, perspective-correct interpolation, shading, determinism."""
+"""Tests for talkmesh.core.render: coverage rules, z-buffer, perspective-correct interpolation, shading, determinism."""
 import numba
 import numpy as np
 import pytest
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.geometry import vertex_normals
-from talkmesh.studio.render import Camera, DirectionalLight, interpolate, rasterize, render, shade
+from talkmesh.core.render import Camera, DirectionalLight, interpolate, rasterize, render, shade
 
 WHITE = np.ones((2, 2, 3), dtype=np.float32)
 

@@ -15,10 +15,10 @@ import numpy as np
 from talkmesh.core.errors import InputError
 from talkmesh.core.geometry import vertex_normals
 from talkmesh.core.progress import Progress
+from talkmesh.core.render import Camera, rasterize, shade
 from talkmesh.io.ply import read_ply
 from talkmesh.io.usd import count_frames, iterate_mesh_frames, list_mesh_frames
 from talkmesh.io.video import VideoReader, VideoWriter, mux_audio, probe
-from talkmesh.studio.render import Camera, rasterize, shade
 
 log = logging.getLogger("talkmesh")
 

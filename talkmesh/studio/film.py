@@ -2,7 +2,7 @@
 import cv2
 import numpy as np
 
-from talkmesh.studio import render
+from talkmesh.core import render
 from talkmesh.studio.textures import value_noise
 
 

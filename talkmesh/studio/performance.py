@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from talkmesh.core.render import Camera
 from talkmesh.corpus import espeak
 from talkmesh.studio.articulation import performance_weights
-from talkmesh.studio.render import Camera
 
 FPS = 30000 / 1001
 DISTANCE_CM = 55.0
