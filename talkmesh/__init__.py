@@ -20,6 +20,7 @@ data), never from one below (nearer the workflow). ``tests/test_layout.py`` chec
 - ``talkmesh.report``: measures against the demo truth, figures and the preview video.
 - ``talkmesh.stages``: one module per workflow rules file, the rules' work, the rule to rerun for a stale file and
   each rule's library-code digest; the only package that names a rule.
+- ``talkmesh.cli``: the ``talkmesh`` command (``talkmesh animate``: one more line of speech from a finished run's model).
 """
 from talkmesh.core.errors import InputError
 

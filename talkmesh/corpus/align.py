@@ -286,15 +286,16 @@ def _decoder(kind):
     """This process's pocketsphinx decoder of one kind ("align" or "recognize"), loaded on first use.
 
     Loading the acoustic model, dictionary and language model takes longer than aligning a short utterance,
-    so a process that aligns many (``talkmesh animate --batch``) loads them once. The decoder's cepstral mean,
-    which pocketsphinx updates after every utterance, is set back to the fresh decoder's, so an utterance
-    aligns exactly as in a new process. Words added from espeak-ng stay in the dictionary; a later utterance
-    with the same word would be given the same pronunciation.
+    so a process that aligns many (``talkmesh animate --batch``) loads them once. The feature computation,
+    whose cepstral mean pocketsphinx updates after every utterance, is made afresh (``reinit_feat``) before each,
+    so an utterance aligns exactly as in a new process (words and phones equal, checked on four clips with and
+    without transcript). Words added from espeak-ng stay in the dictionary (:func:`_add_missing_words`).
     """
     if kind not in _DECODERS:
         from pocketsphinx import Decoder
 
         if kind == "align":
+            _ESPEAK_WORDS.clear()  # a new dictionary holds none of them
             decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR", lm=None, bestpath=False,
                               beam=BEAM, wbeam=BEAM, pbeam=BEAM)
         else:
@@ -327,20 +328,32 @@ def _recognize(audio_path, pcm):
     return words
 
 
+_ESPEAK_WORDS = {}  # word -> ARPAbet phones given by espeak-ng to a decoder of this process (_DECODERS)
+
+
 def _add_missing_words(decoder, words, source):
-    """Give words the dictionary lacks a pronunciation from espeak-ng."""
-    missing = sorted({word for word in words if decoder.lookup_word(word) is None})
+    """Give words the dictionary lacks a pronunciation from espeak-ng.
+
+    The decoder is kept for the process (:func:`_decoder`): a word an earlier utterance added is in its dictionary
+    already, with the pronunciation espeak-ng gives every time, and is reported again as not in the pronunciation
+    dictionary, as in a new process.
+    """
+    missing = sorted({word for word in words if word in _ESPEAK_WORDS or decoder.lookup_word(word) is None})
     if not missing:
         return
     from talkmesh.corpus.espeak import phonemize_arpabet
 
-    added = []
+    added, new = [], [word for word in missing if word not in _ESPEAK_WORDS]
     for word in missing:
-        phones = [phone.upper() for phone in phonemize_arpabet(word) if phone.upper() in PHONES]
-        if not phones:
-            raise InputError(source, f'no pronunciation can be found for "{word}"',
-                             "spell the word out as it is spoken, in letters")
-        decoder.add_word(word, " ".join(phones), update=word == missing[-1])
+        if word in _ESPEAK_WORDS:
+            phones = _ESPEAK_WORDS[word]
+        else:
+            phones = [phone.upper() for phone in phonemize_arpabet(word) if phone.upper() in PHONES]
+            if not phones:
+                raise InputError(source, f'no pronunciation can be found for "{word}"',
+                                 "spell the word out as it is spoken, in letters")
+            decoder.add_word(word, " ".join(phones), update=word == new[-1])
+            _ESPEAK_WORDS[word] = phones
         added.append(f"{word} /{' '.join(phones)}/")
     log.info(f"{source}: {len(added)} words not in the pronunciation dictionary, pronounced by espeak-ng: "
              + ", ".join(added))

@@ -16,7 +16,7 @@ from talkmesh.corpus import face_regions, flow, stabilize
 from talkmesh.io import exr
 from talkmesh.io.audio import extract_audio
 from talkmesh.io.records import write_json, write_npz, write_text
-from talkmesh.io.textgrid import frame_labels, write_textgrid
+from talkmesh.io.textgrid import frame_labels, read_frame_labels, write_textgrid  # noqa: F401 (read here too)
 from talkmesh.io.video import VideoReader, VideoWriter
 
 MIN_FRAMES = 2
@@ -65,13 +65,6 @@ def label_frames(alignment, fps, frame_count, textgrid_path, labels_path):
     write_textgrid(textgrid_path, alignment)
     rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / fps:.6f}\t{label}" for i, label in enumerate(labels)]
     write_text(labels_path, "\n".join(rows) + "\n")
-
-
-def read_frame_labels(labels_path):
-    """Phones per frame from :func:`label_frames`'s TSV. (T,) array of str."""
-    with open(labels_path, encoding="utf-8") as stream:
-        next(stream)
-        return np.array([line.rstrip("\n").split("\t")[2] for line in stream])
 
 
 def _frames(path):

@@ -2,7 +2,9 @@
 
 - :func:`fit_blend_weights` explains each frame's mesh as the neutral plus a bounded blend of the example
   offsets (bounded least squares), which is what a ``.glb`` morph animation and an ARKit curve file carry;
-  the fit error says how much of the MeshIK mesh such a rig can reproduce.
+  the fit error says how much of the MeshIK mesh such a rig can reproduce. Where the meshes are a blend of the
+  examples by known weights (speech from the corpus animation), those weights are the curves and nothing is
+  fitted (:func:`export_glb_weights`).
 - :func:`write_arkit_csv` writes those curves with one column per ARKit-named example (53 for the ICT Face
   Model) and :func:`write_live_link_csv` as the fixed 52-shape take of Epic's Live Link Face app, which Unreal's
   LiveLinkFaceImporter, Blender add-ons and Unity importers read; both in the app's CSV layout.
@@ -14,8 +16,6 @@ fit to the ``.glb`` writer for the workflow.
 import dataclasses
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.progress import Progress
@@ -39,12 +39,15 @@ class BlendshapeBasis:
     names : tuple of k str
         The expressions' names (``jawOpen``, ``eyeBlink_L``, ...).
     faces : (m, 3) int64
+    reference : int
+        The neutral's index among the examples it was split from.
     """
 
     neutral: np.ndarray
     offsets: np.ndarray
     names: tuple
     faces: np.ndarray
+    reference: int = 0
 
 
 def blendshape_basis(names, vertices, faces, reference):
@@ -66,7 +69,8 @@ def blendshape_basis(names, vertices, faces, reference):
     reference = int(reference)
     keep = [index for index in range(len(vertices)) if index != reference]
     return BlendshapeBasis(neutral=vertices[reference], offsets=vertices[keep] - vertices[reference],
-                           names=tuple(str(names[index]) for index in keep), faces=np.asarray(faces, dtype=np.int64))
+                           names=tuple(str(names[index]) for index in keep), faces=np.asarray(faces, dtype=np.int64),
+                           reference=reference)
 
 
 def load_blendshape_basis(path):
@@ -147,6 +151,8 @@ def fit_blend_weights(meshes, neutral, offsets, bounds=(0.0, 1.0)):
         for column in range(projected.shape[1]):
             solution = _solve_bounded(r, projected[:, column], lower, upper, previous)
             if solution is None:
+                import scipy.optimize  # rarely needed: kept out of the import of this module
+
                 solution = scipy.optimize.lsq_linear(r, projected[:, column], bounds=(lower, upper), method="bvls").x
             solutions[:, column] = previous = solution
         distance = np.linalg.norm((basis @ solutions - targets).T.reshape(len(chunk), vertex_count, 3), axis=2)
@@ -223,6 +229,68 @@ def export_glb(glb_path, meshes, examples_path, fps, weights_path=None, interpol
     """
     basis = load_blendshape_basis(examples_path)
     weights, fit_error = fit_blend_weights(meshes, basis.neutral, basis.offsets, bounds=bounds)
+    return _write_glb_and_weights(glb_path, basis, weights, fit_error, fps, weights_path, interpolation)
+
+
+def example_weights_as_blendshapes(weights, reference):
+    """Example weights (reference included) as the weights of a :class:`BlendshapeBasis` (reference dropped).
+
+    The examples' blend ``reference + sum_j w_j (example_j - reference)`` is the basis's ``neutral + sum_j w_j
+    offsets_j`` over the other examples, with the same weights: the reference's own weight adds nothing.
+
+    Parameters
+    ----------
+    weights : (T, k + 1) float
+    reference : int
+
+    Returns
+    -------
+    (T, k) float64
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    return np.delete(weights, int(reference), axis=1)
+
+
+def export_glb_weights(glb_path, examples, weights, fps, weights_path=None, interpolation="LINEAR", where="weights"):
+    """Write a ``.glb`` morph animation from known example weights: the meshes' own, no fit.
+
+    For meshes that are the examples blended by ``weights`` (speech from the corpus animation,
+    :func:`talkmesh.meshik.speech.blend_meshes`) the morph weights that reproduce them exactly are those weights
+    (the reference's column dropped), so they are written as they are, unclipped (glTF morph weights may be any
+    number; the ARKit curves clip to [0, 1]); the fit error is zero by construction and written as such. A least
+    squares fit of the meshes would find the same weights only where the examples' offsets are independent and
+    the weights inside the fit's bounds: with the demo rig, whose ``jawLeft`` and ``jawRight`` offsets cancel, it
+    gave both 1 where the meshes have both 0.
+
+    Parameters
+    ----------
+    glb_path : str or Path
+    examples : str, Path or BlendshapeBasis
+        The prepared example set (``results/meshik/examples.npz``) the weights blend, or its basis.
+    weights : (T, k + 1) float
+        Every example's weight per frame, the reference's included (:func:`example_weights_as_blendshapes`).
+    fps : float
+    weights_path : str or Path, optional
+        Also save the npz :func:`export_glb` saves (``weights (T, k)``, ``names``, ``fps``, zero fit errors).
+    where : str or Path
+        Where the weights came from, for messages.
+
+    Returns
+    -------
+    dict
+        As :func:`export_glb`: ``fit_error_max``, ``fit_error_mean`` (0) and ``frame_count``.
+    """
+    basis = examples if isinstance(examples, BlendshapeBasis) else load_blendshape_basis(examples)
+    weights = np.asarray(weights, dtype=np.float64)
+    if weights.ndim != 2 or weights.shape[1] != len(basis.names) + 1:
+        raise InputError(where, f"has weights of shape {weights.shape}, the example set has {len(basis.names) + 1} "
+                                "examples", "make the weights and the glTF from the same example set")
+    blend = example_weights_as_blendshapes(weights, basis.reference)
+    fit_error = np.zeros(len(blend), dtype=FIT_ERROR_DTYPE)
+    return _write_glb_and_weights(glb_path, basis, blend, fit_error, fps, weights_path, interpolation)
+
+
+def _write_glb_and_weights(glb_path, basis, weights, fit_error, fps, weights_path, interpolation):
     write_glb(glb_path, basis.neutral, basis.faces, basis.offsets, basis.names, weights, fps,
               interpolation=interpolation)
     if weights_path is not None:
@@ -237,5 +305,3 @@ def export_glb(glb_path, meshes, examples_path, fps, weights_path=None, interpol
 
 # --------------------------------------------------------------------------------------------------------------
 # Phoneme and viseme timeline
-
-

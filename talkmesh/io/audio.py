@@ -8,12 +8,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import scipy.signal
 import soundfile
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
-from talkmesh.io.video import ffmpeg_message, probe, run_ffmpeg
 
 SILENCE_RMS = 1e-3  # -60 dBFS: quieter than any usable recording of speech
 
@@ -54,6 +52,8 @@ def read_audio(path, sample_rate=16000, silence_rms=SILENCE_RMS):
         raise InputError(path, "contains no audio samples", "record or export the audio again")
     samples = samples.mean(axis=1) if samples.ndim == 2 else samples
     if native_rate != sample_rate:
+        import scipy.signal  # only to resample: the module takes longer to import than a short file to read
+
         divisor = math.gcd(int(native_rate), int(sample_rate))
         samples = scipy.signal.resample_poly(samples, sample_rate // divisor, native_rate // divisor)
     samples = np.clip(samples, -1.0, 1.0).astype(np.float32)
@@ -99,6 +99,8 @@ def _check_wav_length(path):
 
 def _read_with_ffmpeg(path):
     """Decode with ffmpeg to a temporary float WAV; (frames, channels) float64 and the native rate."""
+    from talkmesh.io.video import ffmpeg_message, probe, run_ffmpeg  # OpenCV comes with it: only when needed
+
     info = probe(path)
     if info["audio"] is None:
         raise InputError(path, "has no audio stream", "give a file with sound (WAV, FLAC, MP3, M4A or a video "
@@ -136,6 +138,8 @@ def extract_audio(video_path, wav_path, sample_rate=16000):
     InputError
         If the video is unreadable or has no audio stream.
     """
+    from talkmesh.io.video import ffmpeg_message, probe, run_ffmpeg
+
     if probe(video_path)["audio"] is None:
         raise InputError(video_path, "has no audio stream",
                          "give a video with sound, or give the speech as a separate audio file")

@@ -16,6 +16,8 @@ import dataclasses
 import math
 import re
 
+import numpy as np
+
 from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
 
@@ -106,6 +108,20 @@ def frame_labels(alignment, fps, frame_count):
         else:
             labels.append(SILENCE)
     return labels
+
+
+def utterance_frame_count(duration_s, fps):
+    """How many video frames animate an utterance of ``duration_s``: one per frame start inside the audio, the
+    first at time 0 (so a 1 s utterance at 29.97 fps has 30)."""
+    return int(duration_s * fps - 1e-9) + 1
+
+
+def read_frame_labels(labels_path):
+    """Phones per frame from the frame-phone TSV (``frame  time_s  phone ...``, one row per video frame, a header
+    first) that :func:`talkmesh.corpus.digitize.label_frames` writes beside the TextGrid. (T,) array of str."""
+    with open(labels_path, encoding="utf-8") as stream:
+        next(stream)
+        return np.array([line.rstrip("\n").split("\t")[2] for line in stream])
 
 
 def write_textgrid(path, alignment):

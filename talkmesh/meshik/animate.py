@@ -6,14 +6,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.features import (
-    EYES_AND_BROWS,
-    INNER_LIP_LOWER_MIDDLE,
-    INNER_LIP_UPPER_MIDDLE,
-    LIPS_JAW_AND_CHIN,
-    MOUTH_CORNERS,
-    point_factors,
-)
+from talkmesh.core.features import INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, point_factors
 from talkmesh.core.progress import Progress, log
 from talkmesh.io.ply import write_ply
 from talkmesh.io.records import read_npz, write_npz
@@ -197,49 +190,6 @@ def blend_examples(reference_mesh, offsets, weights):
     return reference_mesh + np.tensordot(weights, offsets, axes=1)
 
 
-def upper_face_examples(prepared, ratio=0.25):
-    """The examples that move the eyes and brows and not what speech moves (blinks, brow raises, squints).
-
-    An example counts when its largest feature-vertex offset on the lips, cheeks, jaw and chin is below
-    ``ratio`` times its largest on the eyes and brows.
-
-    Returns
-    -------
-    (k,) bool
-    """
-    vertices, handles, reference = prepared["vertices"], prepared["handles"], int(prepared["reference"])
-    offsets = np.linalg.norm(vertices[:, handles] - vertices[reference, handles], axis=-1)  # (k, 48)
-    upper = offsets[:, list(EYES_AND_BROWS)].max(axis=1)
-    lower = offsets[:, list(LIPS_JAW_AND_CHIN)].max(axis=1)
-    return (upper > 0) & (lower < ratio * upper)
-
-
-def write_blended_meshes(prepared, weights, out_folder):
-    """One ``{frame:06d}.ply`` per row of example weights, each the examples' blend (:func:`blend_examples`).
-
-    In the linear feature space this is the mesh MeshIK builds from these weights with no handle pulling it.
-
-    Parameters
-    ----------
-    prepared : dict
-        From :func:`load_prepared`.
-    weights : (T, k) float64
-    out_folder : str or Path
-    """
-    vertices, faces, reference = prepared["vertices"], prepared["faces"], int(prepared["reference"])
-    weights = np.asarray(weights, dtype=np.float64)
-    if weights.ndim != 2 or weights.shape[1] != len(vertices):
-        raise ValueError(f"write_blended_meshes: weights {weights.shape} do not fit {len(vertices)} examples")
-    offsets = vertices - vertices[reference]
-    out_folder = Path(out_folder)
-    out_folder.mkdir(parents=True, exist_ok=True)
-    progress = Progress(f"meshes {out_folder.parent.name}", len(weights))
-    for frame, frame_weights in enumerate(weights):
-        write_ply(out_folder / f"{frame:06d}.ply", blend_examples(vertices[reference], offsets, frame_weights), faces)
-        progress.update()
-    progress.close()
-
-
 def _handle_components(vertex_count, faces, handles):
     """The vertices of the mesh's connected parts that hold a handle, and faces and handles renumbered to them.
 
@@ -257,5 +207,3 @@ def _handle_components(vertex_count, faces, handles):
     renumber[keep] = np.arange(keep.sum())
     kept_faces = renumber[faces[keep[faces].all(axis=1)]]
     return np.flatnonzero(keep), kept_faces, renumber[handles]
-
-

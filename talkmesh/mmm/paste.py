@@ -44,25 +44,6 @@ def paste_mouth(frame, crop, box, feather_px=0.0, mask=None):
     return out
 
 
-def background_frames(labels, frame_count, min_run=15):
-    """Corpus frames to put a new mouth into: the longest silent stretch, played forward and back.
-
-    In silence the corpus speaker's jaw and chin are still, so nothing outside the pasted mouth speaks;
-    the eyes keep their natural blinks and motion.
-
-    Returns
-    -------
-    (frame_count,) int64
-        Corpus frame indices.
-    """
-    runs = [(stop - start, start, stop) for label, start, stop in phones.segments(np.asarray(labels))
-            if label == phones.SILENCE and stop - start >= min_run]
-    _, start, stop = max(runs) if runs else (0, 0, len(labels))
-    span = np.arange(start, stop)
-    cycle = np.concatenate([span, span[-2:0:-1]]) if len(span) > 2 else span
-    return cycle[np.arange(frame_count) % len(cycle)]
-
-
 def pasted_frames(mouth_path, stabilized_path, motion_path, corpus_labels_path, feather_px=4.0):
     """The synthesized mouth pasted onto the stabilized corpus head, colours matched, frame by frame: the
     pictures of ``face.mp4`` before its H.264 compression.
@@ -77,7 +58,7 @@ def pasted_frames(mouth_path, stabilized_path, motion_path, corpus_labels_path, 
     with np.load(motion_path) as motion:
         box = motion["mouth_box"]
     mouths = VideoReader(mouth_path)
-    picks = background_frames(read_frame_labels(corpus_labels_path), mouths.frame_count)
+    picks = phones.background_frames(read_frame_labels(corpus_labels_path), mouths.frame_count)
     backgrounds = dict(zip(np.unique(picks).tolist(), read_frames(stabilized_path, np.unique(picks))))
     x0, y0, x1, y1 = (int(v) for v in box)
     mask = morphable.mouth_mask((x1 - x0, y1 - y0))

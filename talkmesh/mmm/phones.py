@@ -64,6 +64,31 @@ def durations(labels):
     return out
 
 
+def background_frames(labels, frame_count, min_run=15):
+    """Corpus frames to put a new mouth into: the longest silent stretch, played forward and back.
+
+    In silence the corpus speaker's jaw and chin are still, so nothing outside the pasted mouth speaks;
+    the eyes keep their natural blinks and motion.
+
+    Parameters
+    ----------
+    labels : (Tc,) str
+        The corpus's frame phones.
+    frame_count : int
+
+    Returns
+    -------
+    (frame_count,) int64
+        Corpus frame indices.
+    """
+    runs = [(stop - start, start, stop) for label, start, stop in segments(np.asarray(labels))
+            if label == SILENCE and stop - start >= min_run]
+    _, start, stop = max(runs) if runs else (0, 0, len(labels))
+    span = np.arange(start, stop)
+    cycle = np.concatenate([span, span[-2:0:-1]]) if len(span) > 2 else span
+    return cycle[np.arange(frame_count) % len(cycle)]
+
+
 def utterance_ranges(labels, min_silence_frames=10):
     """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
 

@@ -10,7 +10,6 @@ from talkmesh.corpus.digitize import read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.mmm import analysis, morphable, phones, trajectory, warp
-from talkmesh.mmm.paste import background_frames
 
 
 def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
@@ -205,48 +204,3 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
     trained, figures = train_trajectories(weights, labels, settings, shared_scale=True)
     write_npz(out_path, trained.to_arrays())
     return figures
-
-
-def synthesize_weights(phonemes_path, labels_path, example_count):
-    """An utterance's example weights from its frame phones, by the trajectory model of :func:`train_weights`.
-
-    Returns
-    -------
-    (T, example_count) float64
-    """
-    labels = utterance_labels(labels_path)
-    arrays = read_npz(phonemes_path, "retrain the speech model")
-    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
-    if phonemes.dimensions != example_count:
-        raise InputError(phonemes_path, f"models {phonemes.dimensions} example weights, the examples are "
-                                        f"{example_count}",
-                         "solve the corpus animation with these examples and retrain the speech model",
-                         stale=phonemes_path)
-    return trajectory.synthesize_trajectory(phonemes, labels)
-
-
-def with_background_upper_face(weights, upper_face, corpus_weights, corpus_labels):
-    """Speech's example weights with the eyes and brows of the corpus frames behind the face video.
-
-    The phones say nothing about blinks: the upper-face examples take the weights the corpus animation gave the
-    frames :func:`background_frames` picks, so the meshes blink where the synthesized face video does.
-
-    Parameters
-    ----------
-    weights : (T, k) float64
-        Synthesized from the phones (:func:`synthesize_weights`).
-    upper_face : (k,) bool
-        From :func:`talkmesh.meshik.animate.upper_face_examples`.
-    corpus_weights : (Tc, k) float64
-    corpus_labels : (Tc,) str
-
-    Returns
-    -------
-    (T, k) float64
-    """
-    weights = np.array(weights, dtype=np.float64)
-    picks = background_frames(corpus_labels, len(weights))
-    weights[:, upper_face] = np.asarray(corpus_weights, dtype=np.float64)[picks][:, upper_face]
-    return weights
-
-

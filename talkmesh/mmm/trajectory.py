@@ -24,7 +24,6 @@ import logging
 
 import numpy as np
 from scipy.linalg import solveh_banded
-from scipy.optimize import minimize
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
@@ -486,6 +485,7 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
     start = np.concatenate([grid_lam, start_log_variances.ravel() if train_variances else []])
     nit, vector = 0, start
     if iterations > 0:
+        from scipy.optimize import minimize  # training only: synthesis stays light to import
         result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
                           bounds=[(-25, 12)] * lams + [(-30, 30)] * (len(start) - lams))
         nit, vector = int(result.nit), result.x

@@ -161,6 +161,16 @@ def export_inputs(wildcards):
     return inputs
 
 
+def glb_inputs(wildcards):
+    """What the glTF's weights come from: an utterance's example weights when its meshes are their blend (speech
+    from the corpus animation: no fit), else the meshes, fitted; with the speech audio or the drive track."""
+    inputs = export_inputs(wildcards)
+    if wildcards.kind == "speech" and SPEECH_FROM == "corpus_animation":
+        inputs.pop("meshes")
+        inputs["example_weights"] = f"results/speech/{wildcards.name}/weights.npz"
+    return inputs
+
+
 def export_fps(wildcards):
     """Speech meshes run at 29.97 fps; a drive video's at its own rate, read from its track (None here)."""
     return SPEECH_FPS if wildcards.kind == "speech" else None

@@ -24,9 +24,11 @@ rule export_usd:
 
 
 rule export_glb:
-    """The neutral mesh with the example meshes as morph targets, weights fitted to every frame (glTF 2.0)."""
+    """The neutral mesh with the example meshes as morph targets and their weights in every frame (glTF 2.0): the
+    example weights themselves where the meshes are their blend (speech from the corpus animation), else fitted
+    to the meshes."""
     input:
-        unpack(export_inputs),
+        unpack(glb_inputs),
         examples="results/meshik/examples.npz",
     output:
         glb="results/{kind}/{name}/animation.glb",

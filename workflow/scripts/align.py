@@ -3,6 +3,7 @@ from pathlib import Path
 
 from talkmesh.corpus.align import align
 from talkmesh.corpus.digitize import label_frames, read_info
+from talkmesh.io.textgrid import utterance_frame_count
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
@@ -16,5 +17,5 @@ with job(snakemake.log[0]):
         fps, frame_count = info["fps"], info["frame_count"]
     else:  # an utterance: one label per frame of the meshes to come, the first at time 0
         fps = snakemake.params.fps
-        frame_count = int(alignment.duration_s * fps - 1e-9) + 1
+        frame_count = utterance_frame_count(alignment.duration_s, fps)
     label_frames(alignment, fps, frame_count, snakemake.output.textgrid, snakemake.output.labels)

@@ -1,17 +1,17 @@
 """Snakemake adapter for the speech_meshes rule."""
-from talkmesh.corpus.digitize import read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
-from talkmesh.meshik.animate import load_prepared, upper_face_examples, write_blended_meshes
-from talkmesh.mmm.synthesis import synthesize_weights, with_background_upper_face
+from talkmesh.io.textgrid import read_frame_labels
+from talkmesh.meshik.speech import read_phoneme_models, speech_weights, write_blended_meshes
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
     inputs = snakemake.input
-    prepared = load_prepared(inputs.examples)
-    weights = synthesize_weights(inputs.model, inputs.labels, len(prepared["vertices"]))
+    prepared = read_npz(inputs.examples, "prepare the example meshes again")  # as meshik.animate.load_prepared
+    phonemes = read_phoneme_models(read_npz(inputs.model, "retrain the speech model"), inputs.model)
     corpus = read_npz(inputs.corpus_weights, "solve the corpus animation again",
                       keys=("weights",))
-    weights = with_background_upper_face(weights, upper_face_examples(prepared), corpus["weights"],
-                                         read_frame_labels(inputs.corpus_labels))
+    labels = read_frame_labels(inputs.labels)
+    weights = speech_weights(prepared, phonemes, labels, corpus["weights"], read_frame_labels(inputs.corpus_labels),
+                             where=inputs.model)
     write_blended_meshes(prepared, weights, snakemake.output.meshes)
     write_npz(snakemake.output.weights, {"weights": weights})
