@@ -2,8 +2,8 @@
 # Override with --configfile my.yaml or --config key=value. Validated against workflow/schemas/config.schema.yaml.
 
 corpus:
-  video: null        # the training talking-face video; null builds the demo corpus
-  transcript: null   # its text (one sentence per line) or a Praat TextGrid
+  video: null        # the training talking-face video; or many takes: a folder of videos, a glob or a list; null builds the demo corpus
+  transcript: null   # its text (one sentence per line), a Praat TextGrid or a GRID .align word timing; for many takes: null (a <clip>.txt, .TextGrid or .align beside each clip), a folder or glob of them, or a .txt with one line per clip
 
 meshes:
   examples: null          # folder or glob of OBJ/PLY example meshes of one connectivity; null uses the demo rig

@@ -199,6 +199,57 @@ def test_rigid_point_jitter_is_small_on_stabilized_frames():
     assert stabilize.rigid_point_jitter_px(frames[0], stills[1:], mask) < 0.1
 
 
+def test_a_diverging_fit_is_detected_and_not_chained_on():
+    frames, truths = synthetic_sequence(seed=11, frame_count=9)
+    frames = frames.copy()
+    frames[3] = textured_image(99)  # another scene: a fit to it is wrong, whatever its shape
+    centre = np.array([[0.4, 0, 0.6 * SIZE[0] / 2], [0, 0.4, 0.6 * SIZE[1] / 2], [0, 0, 1.0]])
+    frames[4] = cv2.warpPerspective(frames[4], centre, SIZE, borderMode=cv2.BORDER_REFLECT)  # shrunk to 0.4
+    motion = stabilize.estimate_head_motion(iter(frames), rigid_mask())
+    assert list(np.flatnonzero(motion.diverged)) == [3, 4]
+    assert np.allclose(motion.homographies[3], motion.homographies[2])  # kept, not fitted on
+    assert np.allclose(motion.homographies[4], motion.homographies[2])
+    box = np.array([[45, 30], [274, 30], [274, 209], [45, 209]], float)
+    assert all(stabilize.plausible_homography(homography, box, SIZE) for homography in motion.homographies)
+    good = [0, 1, 2, 5, 6, 7, 8]  # the frames after them are registered from the last good motion, correctly
+    errors = homography_fit.corner_error_px(motion.homographies[good], truths[good], SIZE)
+    assert errors.max() < 0.1, errors
+
+
+def test_implausible_motions_are_told_from_a_head_s():
+    box = np.array([[45, 30], [274, 30], [274, 209], [45, 209]], float)
+    rng = np.random.default_rng(3)
+    assert all(stabilize.plausible_homography(random_homography(rng), box, SIZE) for _ in range(20))
+    shear = np.array([[1.0, 0.4, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    folded = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, -0.005, 1.0]])
+    for motion in (np.diag([0.4, 0.4, 1.0]), np.diag([2.0, 2.0, 1.0]), shear, folded, np.full((3, 3), np.nan),
+                   np.array([[1.0, 0, 900], [0, 1.0, 0], [0, 0, 1.0]])):
+        assert not stabilize.plausible_homography(motion, box, SIZE), motion
+    scale, anisotropy = stabilize.homography_scale_shear(np.stack([np.diag([0.4, 0.4, 1.0]), shear]))
+    assert np.allclose(scale, [0.4, 1.0]) and anisotropy[0] == pytest.approx(1.0) and anisotropy[1] > 1.4
+
+
+def test_each_take_is_registered_to_the_reference_afresh():
+    first, first_truths = synthetic_sequence(seed=12, frame_count=5)
+    # a second take of the same face: the head elsewhere (12 px, 1.5 % larger), a little brighter
+    offset = np.array([[1.015, 0, 12.0 - 0.015 * SIZE[0] / 2], [0, 1.015, -7.0 - 0.015 * SIZE[1] / 2], [0, 0, 1.0]])
+    second_truths = np.array([truth @ offset for truth in first_truths])  # its first frame: the offset alone
+    texture = textured_image(12)
+    second = [np.clip(cv2.warpPerspective(texture, truth, SIZE, flags=cv2.INTER_CUBIC,
+                                          borderMode=cv2.BORDER_REFLECT).astype(int) + 6, 0, 255).astype(np.uint8)
+              for truth in second_truths]
+    frames = list(first) + second
+    truths = np.concatenate([first_truths, second_truths])
+    motion = stabilize.estimate_head_motion(iter(frames), rigid_mask(), clip_starts=[0, 5])
+    assert not motion.diverged.any()
+    # the second take's first frame by a similarity (the truth there is one), the rest by homographies
+    errors = homography_fit.corner_error_px(motion.homographies, truths, SIZE, box=(45, 30, 274, 209))
+    assert errors.max() < 0.15, errors
+    jitter = stabilize.frame_to_frame_jitter_px([stabilize.stabilize_frame(frame, homography) for frame, homography
+                                                 in zip(frames, motion.homographies)], rigid_mask(), [0, 5])
+    assert len(jitter) == 8 and jitter.max() < 0.1  # no step across the two takes
+
+
 def test_empty_video_raises_input_error():
     with pytest.raises(InputError, match="no frames"):
         stabilize.estimate_head_motion(iter([]), rigid_mask(), source="clip.mp4")

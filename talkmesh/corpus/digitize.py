@@ -59,12 +59,34 @@ def read_info(info_path):
         return json.load(stream)
 
 
-def label_frames(alignment, fps, frame_count, textgrid_path, labels_path):
-    """Write an alignment as a TextGrid and as one phone per video frame (TSV: frame, time_s, phone)."""
-    labels = frame_labels(alignment, fps, frame_count)
+def label_frames(alignment, fps, frame_count, textgrid_path, labels_path, labels=None, clips=None):
+    """Write an alignment as a TextGrid and as one phone per video frame (TSV: frame, time_s, phone).
+
+    ``labels`` (T,) gives the frame phones when they were found clip by clip; ``clips`` (T,) names each frame's
+    clip, written as a fourth column ``clip`` (a corpus of many takes; see `read_clip_starts`).
+    """
+    labels = frame_labels(alignment, fps, frame_count) if labels is None else list(labels)
     write_textgrid(textgrid_path, alignment)
-    rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / fps:.6f}\t{label}" for i, label in enumerate(labels)]
+    if clips is None:
+        rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / fps:.6f}\t{label}" for i, label in enumerate(labels)]
+    else:
+        rows = ["frame\ttime_s\tphone\tclip"] + [f"{i}\t{i / fps:.6f}\t{label}\t{clip}"
+                                                 for i, (label, clip) in enumerate(zip(labels, clips))]
     write_text(labels_path, "\n".join(rows) + "\n")
+
+
+def read_clip_starts(labels_path):
+    """First frame of each take in :func:`label_frames`'s TSV: ``[0]`` without a clip column. (k,) int64"""
+    with open(labels_path, encoding="utf-8") as stream:
+        if "clip" not in next(stream).rstrip("\n").split("\t"):
+            return np.zeros(1, np.int64)
+        clips = [line.rstrip("\n").split("\t")[3] for line in stream]
+    return np.array([0] + [i for i in range(1, len(clips)) if clips[i] != clips[i - 1]], dtype=np.int64)
+
+
+def clip_starts(info):
+    """First frame of each take of a digitized corpus, from its info (``[0]`` for one video). (k,) int64"""
+    return np.array([clip["start_frame"] for clip in info.get("clips", [])] or [0], dtype=np.int64)
 
 
 def _frames(path):
@@ -78,8 +100,9 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
     lower face cut out for the MMM.
 
     Writes ``motion_path`` (npz: ``homographies (T, 3, 3)`` at the analysis size mapping reference to frame
-    coordinates, ``residuals (T,)``, ``mask (H, W)``, ``mouth_box (4,)`` x0, y0, x1, y1), and two lossless
-    videos: the stabilized frames and the mouth crops.
+    coordinates, ``residuals (T,)``, ``mask (H, W)``, ``mouth_box (4,)`` x0, y0, x1, y1; for a corpus of many
+    takes, or when a frame's fit diverged, also ``clip_starts (k,)`` and ``diverged (T,)``), and two lossless
+    videos: the stabilized frames and the mouth crops. Each take is registered to the reference afresh.
     """
     info = read_info(info_path)
     size = tuple(info["analysis_size"])
@@ -90,9 +113,11 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
         raise InputError(info["source"], "no face found in its first frame to place the mouth box",
                          "give a frontal video, or set stabilize.mask with a face box [x0, y0, x1, y1]")
     mouth = np.asarray(face_regions.mouth_box(face, size), dtype=np.int64)
+    starts = clip_starts(info)
     motion = stabilize.estimate_head_motion(_frames(frames_path), mask=head, analysis_size=size, method=method,
                                             robust=robust, max_iterations=max_iterations,
-                                            frame_count=info["frame_count"], source=info["source"])
+                                            frame_count=info["frame_count"], source=info["source"],
+                                            clip_starts=starts)
     mouth_size = (int(mouth[2] - mouth[0]), int(mouth[3] - mouth[1]))
     progress = Progress("stabilize: warp frames still", info["frame_count"])
     with VideoWriter(stabilized_path, info["fps"], size, lossless=True) as still, \
@@ -103,9 +128,11 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
             crops.write(np.ascontiguousarray(face_regions.crop_box(steady, mouth)))
             progress.update()
     progress.close()
-    write_npz(motion_path, {"homographies": motion.homographies, "residuals": motion.residuals,
-                            "iterations": motion.iterations, "mask": head, "mouth_box": mouth,
-                            "analysis_size": np.array(size)})
+    arrays = {"homographies": motion.homographies, "residuals": motion.residuals,
+              "iterations": motion.iterations, "mask": head, "mouth_box": mouth, "analysis_size": np.array(size)}
+    if len(starts) > 1 or motion.diverged.any():  # one video that never diverged: the arrays it always had
+        arrays.update(clip_starts=starts, diverged=motion.diverged)
+    write_npz(motion_path, arrays)
 
 
 def flow_chunk(mouth_path, chunk, chunks, out_path, method="dis_medium"):

@@ -54,6 +54,47 @@ def fit_homography(src, dst, weights=None, robust=None, max_iterations=20):
     return homography / homography[2, 2]
 
 
+def fit_similarity(src, dst, weights=None, robust="tukey", rounds=5):
+    """Weighted least-squares similarity (rotation, uniform scale, translation) mapping src onto dst.
+
+    The 4-parameter model of a rigid head seen from the front at another distance: no shear and no
+    perspective, so flow errors of changed appearance (another take's light or expression) cannot bend it.
+
+    Parameters
+    ----------
+    src, dst : (n, 2) float64
+        Corresponding points, n >= 2.
+    weights : (n,) float64, optional
+    robust : {None, "huber", "tukey"}
+        M-estimator of the reweighting rounds (scale from the median absolute residual).
+    rounds : int
+        Reweighting rounds.
+
+    Returns
+    -------
+    (3, 3) float64
+        ``[[a, -b, tx], [b, a, ty], [0, 0, 1]]`` with dst ~ S @ [src, 1].
+    """
+    src = np.asarray(src, dtype=np.float64).reshape(-1, 2)
+    dst = np.asarray(dst, dtype=np.float64).reshape(-1, 2)
+    if src.shape != dst.shape or len(src) < 2:
+        raise ValueError(f"need two matching (n >= 2, 2) point arrays, got {src.shape} and {dst.shape}")
+    base_weights = np.ones(len(src)) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    x, y = src[:, 0], src[:, 1]
+    ones, zeros = np.ones_like(x), np.zeros_like(x)
+    design = np.concatenate([np.stack([x, -y, ones, zeros], 1), np.stack([y, x, zeros, ones], 1)])
+    target = np.concatenate([dst[:, 0], dst[:, 1]])
+    weights_now = base_weights
+    for _ in range(rounds if robust else 1):
+        root = np.sqrt(np.concatenate([weights_now, weights_now]))
+        a, b, tx, ty = np.linalg.lstsq(design * root[:, None], target * root, rcond=None)[0]
+        if robust is None:
+            break
+        residual_px = np.hypot(*(design @ [a, b, tx, ty] - target).reshape(2, -1))
+        weights_now = base_weights * _robust_weights(residual_px, robust, base_weights)
+    return np.array([[a, -b, tx], [b, a, ty], [0.0, 0.0, 1.0]])
+
+
 def _hartley_normalizer(points):
     """Similarity taking points to zero mean and mean distance sqrt(2) from the origin."""
     center = points.mean(axis=0)

@@ -18,6 +18,23 @@ changed nothing measurable; the third serves fast head motion). A 0.05 px tolera
 instead of 1.5 for the same corner error on the demo corpus (0.246 px at the mask box) and 0.001 px less
 jitter on GRID. Each frame starts from the previous frame's estimate, always measured against the first
 frame, so errors do not accumulate.
+
+A corpus of many takes (``clip_starts``) registers the first frame of each take to the reference afresh,
+never from the last frame of the take before (the head sits up to 20 px elsewhere in another GRID take): by
+the similarity taking the reference's face box (Haar cascade) onto the take's. Fitted across takes, a full
+homography to DIS flow took shapes no head makes (another take's light and expression, and a smile in the
+reference, bend it), and refining the similarity lowered the zero-mean correlation with the reference on 28
+GRID takes: upper face 0.849 with the boxes, 0.734 refined by DIS flow (0.587 unregistered); head mask 0.859
+with the boxes, 0.83 refined by ECC on the upper face (which raises the upper face it maximizes). Without face boxes (a face the cascade misses), the similarity is fitted to DIS flow
+in the mask (`fit_similarity`). That frame, brought into the reference's coordinates, is the take's own reference:
+the take's frames are fitted against it (same light, same expression), each ``H = H_within @ S``, always
+measured against it, so errors do not accumulate within a take nor carry over to the next.
+
+Every estimate is checked as it is made (`plausible_homography`): a scale or shear no head makes, a
+perspective that folds the face plane, or a face plane thrown out of the picture stops that frame's rounds
+at once, so no implausible homography is ever warped with or chained on; so does a residual that grows far
+beyond the take's recent ones. Such a frame is registered again from its take's start, and if that fails
+too it keeps the previous frame's motion and is counted as diverged (``HeadMotion.diverged``).
 """
 from collections import namedtuple
 
@@ -25,23 +42,107 @@ import cv2
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.progress import Progress
-from talkmesh.corpus.face_regions import _gray, _resize, head_mask
-from talkmesh.corpus.homography import _apply, fit_homography, scale_homographies
+from talkmesh.core.progress import Progress, log
+from talkmesh.corpus.face_regions import _gray, _resize, detect_face, head_mask
+from talkmesh.corpus.homography import _apply, fit_homography, fit_similarity, scale_homographies
 
 ANALYSIS_SIZE = (320, 240)
 _DIS_PRESETS = {"dis_fast": cv2.DISOPTICAL_FLOW_PRESET_FAST, "dis_medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM}
 
-HeadMotion = namedtuple("HeadMotion", ["homographies", "residuals", "iterations"])
+HeadMotion = namedtuple("HeadMotion", ["homographies", "residuals", "iterations", "diverged"],
+                        defaults=(None,))
 HeadMotion.__doc__ = """Result of `estimate_head_motion`.
 
 homographies : (T, 3, 3) float64
     ``p_t ~ H[t] p_ref`` at the analysis size; ``H[0]`` is the identity.
 residuals : (T,) float64
-    Mean absolute grey-level difference (0..255) between the reference and the stabilized frame in the mask.
+    Mean absolute grey-level difference (0..255) between the reference (with many takes: the take's first frame
+    brought into the reference's coordinates; 0 there) and the stabilized frame in the mask.
 iterations : (T,) int64
     Flow-and-fit rounds spent on each frame.
+diverged : (T,) bool
+    Frames whose fit diverged even when registered afresh: they keep the previous frame's motion.
 """
+
+MAX_SCALE_CHANGE = 1.5
+"""A head's image is at most this much larger or smaller than in the reference (GRID's varies by 1-2 %)."""
+
+MAX_ANISOTROPY = 1.25
+"""Largest ratio of the homography's two affine stretches: a frontal head turned 37 degrees is foreshortened
+by cos 37 = 0.8 across; more is a shear no head makes."""
+
+MAX_PERSPECTIVE = 0.15
+"""Largest change of the projective divisor ``w`` over the head mask's box (a plane tilted past ~40 degrees
+at a normal focal length); it reaches 0 where the plane folds over."""
+
+FRESH_ROUNDS = 4
+"""A take's first frame, or a frame registered again afresh, gets this many times ``max_iterations`` rounds."""
+
+RESIDUAL_GROWTH = 3.0
+RESIDUAL_MARGIN_GREY = 4.0
+"""A frame whose residual exceeds ``RESIDUAL_GROWTH`` times the median of its take's last frames, plus
+``RESIDUAL_MARGIN_GREY`` grey levels, is registered again afresh (the demo corpus's frames stay within 1.6x)."""
+
+
+def plausible_homography(homography, box_corners, size):
+    """Whether a head motion estimate is one a head can make.
+
+    Parameters
+    ----------
+    homography : (3, 3) float
+        ``p_t ~ H p_ref``, normalized so ``H[2, 2] == 1``.
+    box_corners : (4, 2) float
+        Corners of the head mask's box in the reference, pixels.
+    size : (width, height)
+        The frame, pixels.
+
+    Returns
+    -------
+    bool
+        False for a non-finite matrix, a scale outside ``1 / MAX_SCALE_CHANGE .. MAX_SCALE_CHANGE``, affine
+        stretches more unequal than `MAX_ANISOTROPY`, a projective divisor that varies by more than
+        `MAX_PERSPECTIVE` over the box, or a box mapped more than a frame's size out of the picture.
+    """
+    homography = np.asarray(homography, dtype=np.float64)
+    if not np.isfinite(homography).all() or abs(homography[2, 2]) < 1e-12:
+        return False
+    homography = homography / homography[2, 2]
+    divisor = box_corners @ homography[2, :2] + 1.0
+    if divisor.min() <= 0 or divisor.max() - divisor.min() > MAX_PERSPECTIVE:
+        return False
+    scale, anisotropy = homography_scale_shear(homography[None], box_corners.mean(axis=0))
+    if not 1.0 / MAX_SCALE_CHANGE <= scale[0] <= MAX_SCALE_CHANGE or anisotropy[0] > MAX_ANISOTROPY:
+        return False
+    mapped = _apply(homography, box_corners)
+    width, height = size
+    return bool((mapped > -np.array([width, height])).all() and (mapped < 2 * np.array([width, height])).all())
+
+
+def homography_scale_shear(homographies, point=(0.0, 0.0)):
+    """Scale and anisotropy of each homography's local affine part (its Jacobian) at a reference point.
+
+    Parameters
+    ----------
+    homographies : (T, 3, 3) float
+    point : (2,) float
+        Where in the reference, pixels (for example the head mask's centre).
+
+    Returns
+    -------
+    scale : (T,) float64
+        Geometric mean of the two stretches (1: the head's size in the reference).
+    anisotropy : (T,) float64
+        Ratio of the larger stretch to the smaller, >= 1 (1: no shear or foreshortening).
+    """
+    homographies = np.asarray(homographies, dtype=np.float64)
+    homographies = homographies / homographies[:, 2:3, 2:3]
+    point = np.append(np.asarray(point, dtype=np.float64), 1.0)
+    mapped = homographies @ point  # (T, 3): the point's image, before the division by w
+    # d(u / w) / dp = (A - (u / w) h3^T) / w, with A the top-left 2 x 2 and h3 the projective row
+    jacobian = (homographies[:, :2, :2] - (mapped[:, :2] / mapped[:, 2:3])[:, :, None]
+                * homographies[:, 2:3, :2]) / mapped[:, 2, None, None]
+    stretches = np.linalg.svd(jacobian, compute_uv=False)
+    return np.sqrt(stretches[:, 0] * stretches[:, 1]), stretches[:, 0] / stretches[:, 1]
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -87,6 +188,91 @@ def rigid_point_jitter_px(reference, frames, mask, max_points=200):
     return float(np.mean(distances))
 
 
+def frame_to_frame_jitter_px(frames, mask, clip_starts=(0,), max_points=200, max_backward_px=0.1):
+    """Mean frame-to-frame motion of rigid face points, tracked with pyramidal LK through each take.
+
+    At each take's first frame, corners (``cv2.goodFeaturesToTrack``) are picked in the mask and then carried
+    from frame to frame; each step is tracked forward and back, and a point whose backward track misses its
+    start by more than ``max_backward_px`` is left out of that step (and dropped). On stabilized frames a
+    perfect stabilization leaves the points still, up to the instrument's own noise (`lk_noise_px`); on the raw
+    frames the figure is the head's own motion. No step spans two takes.
+
+    Parameters
+    ----------
+    frames : iterable of (H, W) or (H, W, 3) uint8
+    mask : (H, W) bool
+        The rigid parts of the face (the head mask: forehead, nose, cheeks).
+    clip_starts : sequence of int
+        First frame of each take.
+    max_points : int
+    max_backward_px : float
+
+    Returns
+    -------
+    (S,) float64
+        Mean displacement of the points at each step within a take (S = frames minus takes), pixels.
+    """
+    starts = {int(start) for start in clip_starts} | {0}
+    mask_u8 = np.asarray(mask, np.uint8) * 255
+    steps, previous, points = [], None, None
+    for index, frame in enumerate(frames):
+        gray = _gray(frame)
+        if index in starts or points is None or len(points) < 4:
+            points = cv2.goodFeaturesToTrack(gray, max_points, 0.01, 5, mask=mask_u8)
+            if points is None or len(points) < 4:
+                raise ValueError(f"fewer than 4 trackable corners in the mask at frame {index}")
+            points = points.astype(np.float32).reshape(-1, 1, 2)
+            previous = gray
+            continue
+        forward, status, _ = cv2.calcOpticalFlowPyrLK(previous, gray, points, None, winSize=(21, 21), maxLevel=3)
+        backward, back_status, _ = cv2.calcOpticalFlowPyrLK(gray, previous, forward, None, winSize=(21, 21),
+                                                            maxLevel=3)
+        good = ((status.ravel() == 1) & (back_status.ravel() == 1)
+                & (np.linalg.norm((backward - points).reshape(-1, 2), axis=1) < max_backward_px))
+        if good.any():
+            steps.append(float(np.linalg.norm((forward - points).reshape(-1, 2)[good], axis=1).mean()))
+        points, previous = forward[good], gray
+    return np.array(steps, dtype=np.float64)
+
+
+def lk_noise_px(frame, mask, noise_grey, shifts=((0.25, -0.15), (-0.4, 0.3), (0.1, 0.45)), seed=0,
+                max_points=200):
+    """The jitter instrument's own error: LK on a frame against itself moved by a known sub-pixel shift.
+
+    The shifted copy (bicubic) and the original both get independent Gaussian noise of ``noise_grey`` grey
+    levels (a camera's and a codec's noise); the corners of `frame_to_frame_jitter_px` are tracked from one to
+    the other and compared with the known shift.
+
+    Parameters
+    ----------
+    frame : (H, W) or (H, W, 3) uint8
+    mask : (H, W) bool
+    noise_grey : float
+        Standard deviation of the added noise, grey levels (0..255).
+    shifts : sequence of (dx, dy)
+        Known shifts, pixels.
+
+    Returns
+    -------
+    float
+        Mean distance between the tracked and the known displacement, pixels.
+    """
+    rng = np.random.default_rng(seed)
+    gray = _gray(frame).astype(np.float32)
+    points = cv2.goodFeaturesToTrack(_gray(frame), max_points, 0.01, 5, mask=np.asarray(mask, np.uint8) * 255)
+    points = points.astype(np.float32).reshape(-1, 1, 2)
+    errors = []
+    for dx, dy in shifts:
+        moved = cv2.warpAffine(gray, np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]]), gray.shape[::-1],
+                               flags=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
+        first, second = (np.clip(image + rng.normal(0, noise_grey, image.shape), 0, 255).astype(np.uint8)
+                         for image in (gray, moved))
+        tracked, status, _ = cv2.calcOpticalFlowPyrLK(first, second, points, None, winSize=(21, 21), maxLevel=3)
+        found = status.ravel() == 1
+        errors.append(np.linalg.norm((tracked - points).reshape(-1, 2)[found] - [dx, dy], axis=1).mean())
+    return float(np.mean(errors))
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Face geometry: head mask and mouth box
 
@@ -96,7 +282,8 @@ def rigid_point_jitter_px(reference, frames, mask, max_points=200):
 
 
 def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method="dis_medium", step_px=2,
-                         robust="huber", max_iterations=3, tolerance_px=0.2, frame_count=None, source=None):
+                         robust="huber", max_iterations=3, tolerance_px=0.2, frame_count=None, source=None,
+                         clip_starts=None):
     """Homography of every frame against the first, from dense flow in the head mask.
 
     Streams: only the reference and the current frame are held, so ``frames`` may be a generator over a
@@ -123,11 +310,13 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
         Number of frames, for progress reports.
     source : str, optional
         The video's name, for progress reports and error messages.
+    clip_starts : sequence of int, optional
+        First frame of each take of a corpus of many: each is registered to the reference afresh.
 
     Returns
     -------
     HeadMotion
-        ``homographies (T, 3, 3)``, ``residuals (T,)``, ``iterations (T,)``.
+        ``homographies (T, 3, 3)``, ``residuals (T,)``, ``iterations (T,)``, ``diverged (T,)``.
     """
     frames = iter(frames)
     try:
@@ -137,19 +326,68 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
     reference_color = _resize(first, analysis_size)
     if mask is None:
         mask = head_mask(reference_color, source=source)
-    estimator = _MotionEstimator(_gray(reference_color), mask, method, step_px, robust)
-    homographies, residuals, iterations = [np.eye(3)], [0.0], [0]
+    reference = _gray(reference_color)
+    estimator = _MotionEstimator(reference, mask, method, step_px, robust)
+    reference_estimator, anchor = estimator, np.eye(3)
+    reference_face = detect_face(reference_color) if clip_starts is not None and len(clip_starts) > 1 else None
+    starts = {int(start) for start in (() if clip_starts is None else clip_starts)} - {0}
+    homographies, residuals, iterations, diverged = [np.eye(3)], [0.0], [0], [False]
+    take_residuals = []  # the accepted residuals of the current take, for the growth check
     progress = Progress(f"stabilize {source or ''}".strip(), total=frame_count or 0)
     progress.update()
-    for frame in frames:
-        homography, residual, rounds = estimator.estimate(_gray(_resize(frame, analysis_size)),
-                                                          homographies[-1], max_iterations, tolerance_px)
+    for index, frame in enumerate(frames, start=1):
+        color = _resize(frame, analysis_size)
+        gray = _gray(color)
+        if index in starts:
+            # A new take: its first frame registered to the reference afresh by a similarity, the one taking
+            # the reference's face box onto its own (without faces: fitted to DIS flow), then its frames against
+            # that frame brought into the reference's coordinates, which shares their light and expression.
+            face = None if reference_face is None else detect_face(color)
+            if face is not None:
+                anchor, rounds = _box_similarity(reference_face, face), 0
+                if not plausible_homography(anchor, reference_estimator.box_corners, reference_estimator.size):
+                    anchor = None
+            else:
+                anchor, rounds = reference_estimator.register_take(gray, np.eye(3))
+            failed = anchor is None
+            anchor = np.eye(3) if failed else anchor
+            estimator = _MotionEstimator(_gray(stabilize_frame(gray, anchor, interpolation=cv2.INTER_CUBIC)), mask,
+                                         method, step_px, robust)
+            take_residuals = []
+            homographies.append(anchor)
+            residuals.append(0.0)
+            iterations.append(rounds)
+            diverged.append(failed)
+            progress.update()
+            continue
+        homography, residual, rounds = estimator.estimate(gray, homographies[-1], max_iterations, tolerance_px)
+        recent = take_residuals[-50:]
+        limit = RESIDUAL_GROWTH * float(np.median(recent)) + RESIDUAL_MARGIN_GREY if recent else np.inf
+        if not np.isfinite(residual) or residual > limit:
+            # diverged, or drifted off: registered afresh from the take's anchor instead of chained on
+            retry, retry_residual, retry_rounds = estimator.estimate(gray, anchor, FRESH_ROUNDS * max_iterations,
+                                                                     tolerance_px)
+            rounds += retry_rounds
+            if retry_residual < residual:
+                homography, residual = retry, retry_residual
+        failed = not np.isfinite(residual) or residual > limit
+        if failed:  # the previous frame's motion is kept, and the next frame starts from it
+            homography = homographies[-1]
+            residual = estimator.residual(gray, homography)
+        else:
+            take_residuals.append(residual)
         homographies.append(homography)
         residuals.append(residual)
         iterations.append(rounds)
+        diverged.append(failed)
         progress.update()
     progress.close()
-    return HeadMotion(np.array(homographies), np.array(residuals), np.array(iterations, dtype=np.int64))
+    diverged = np.array(diverged, dtype=bool)
+    if diverged.any():
+        log.warning(f"stabilize {source or ''}: the fit diverged on {int(diverged.sum())} of {len(diverged)} "
+                    f"frames (first: frame {int(np.argmax(diverged))}), even registered afresh; they keep the "
+                    "previous frame's motion. Check those frames for a face turned away, covered or out of view")
+    return HeadMotion(np.array(homographies), np.array(residuals), np.array(iterations, dtype=np.int64), diverged)
 
 
 class _MotionEstimator:
@@ -181,6 +419,7 @@ class _MotionEstimator:
         # Convergence is judged where the fit has data: at the mask's bounding-box corners, not extrapolated.
         self.box_corners = np.array([[cols.min(), rows.min()], [cols.max(), rows.min()],
                                      [cols.max(), rows.max()], [cols.min(), rows.max()]], dtype=np.float64)
+        self.size = (reference.shape[1], reference.shape[0])
 
     @staticmethod
     def _texture_weights(image):
@@ -198,6 +437,8 @@ class _MotionEstimator:
         return np.ascontiguousarray(image[top:bottom, left:right])  # DIS needs contiguous images
 
     def estimate(self, frame, initial, max_iterations, tolerance_px):
+        """``(homography, residual, rounds)``; the residual is inf when a round gave an implausible motion,
+        which is then returned without being warped with."""
         homography = initial.copy()
         rounds = 0
         for rounds in range(1, max_iterations + 1):
@@ -206,14 +447,48 @@ class _MotionEstimator:
             warped = self._warp_window(frame, homography, cv2.INTER_CUBIC)
             flow = self.flow.calc(self.reference_window, warped, None)
             moved = self.points + flow[self.window_index]
+            if not np.isfinite(moved).all():
+                return homography, float("inf"), rounds
             update = fit_homography(self.points, moved, self.weights, self.robust)
             homography = homography @ update
             homography /= homography[2, 2]
+            if not plausible_homography(homography, self.box_corners, self.size):
+                return homography, float("inf"), rounds
             if np.linalg.norm(_apply(update, self.box_corners) - self.box_corners, axis=1).max() < tolerance_px:
                 break
-        residual = np.abs(self._warp_window(frame, homography, cv2.INTER_LINEAR).astype(np.float32)
-                          - self.reference_window.astype(np.float32))[self.mask_window].mean()
-        return homography, float(residual), rounds
+        return homography, self.residual(frame, homography), rounds
+
+    def register_take(self, frame, initial, max_rounds=3 * FRESH_ROUNDS, tolerance_px=0.1):
+        """Similarity ``p_frame ~ S p_ref`` of another take's first frame: DIS flow in the mask, a robust
+        (Tukey) similarity fit, repeated; ``(None, rounds)`` when it is not plausible.
+
+        Parameters
+        ----------
+        frame : (H, W) uint8
+        initial : (3, 3) float64
+            Where to start (from the face boxes of the two frames, `_box_similarity`).
+        """
+        similarity = initial.copy()
+        rounds = 0
+        for rounds in range(1, max_rounds + 1):
+            warped = self._warp_window(frame, similarity, cv2.INTER_CUBIC)
+            flow = self.flow.calc(self.reference_window, warped, None)
+            moved = self.points + flow[self.window_index]
+            if not np.isfinite(moved).all():
+                return None, rounds
+            update = fit_similarity(self.points, moved, self.weights, robust="tukey")
+            similarity = similarity @ update
+            similarity /= similarity[2, 2]
+            if not plausible_homography(similarity, self.box_corners, self.size):
+                return None, rounds
+            if np.linalg.norm(_apply(update, self.box_corners) - self.box_corners, axis=1).max() < tolerance_px:
+                break
+        return similarity, rounds
+
+    def residual(self, frame, homography):
+        """Mean absolute grey-level difference from the reference in the mask, the frame warped still."""
+        return float(np.abs(self._warp_window(frame, homography, cv2.INTER_LINEAR).astype(np.float32)
+                            - self.reference_window.astype(np.float32))[self.mask_window].mean())
 
     def _warp_window(self, frame, homography, interpolation):
         """The flow window of the stabilized frame, (bottom - top, right - left): `stabilize_frame` cropped."""
@@ -221,6 +496,17 @@ class _MotionEstimator:
         offset = np.array([[1.0, 0.0, left], [0.0, 1.0, top], [0.0, 0.0, 1.0]])
         return cv2.warpPerspective(frame, homography @ offset, (right - left, bottom - top),
                                    flags=interpolation | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _box_similarity(reference_box, box):
+    """The similarity taking one face box onto another (identity when either is missing). (3, 3) float64"""
+    if reference_box is None or box is None:
+        return np.eye(3)
+    reference_box, box = np.asarray(reference_box, np.float64), np.asarray(box, np.float64)
+    scale = (box[2] - box[0]) / (reference_box[2] - reference_box[0])
+    centre, reference_centre = (box[:2] + box[2:]) / 2, (reference_box[:2] + reference_box[2:]) / 2
+    return np.array([[scale, 0.0, centre[0] - scale * reference_centre[0]],
+                     [0.0, scale, centre[1] - scale * reference_centre[1]], [0.0, 0.0, 1.0]])
 
 
 def stabilize_frame(frame, homography, homography_size=None, interpolation=cv2.INTER_LINEAR):

@@ -15,6 +15,7 @@ import bisect
 import dataclasses
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 
@@ -219,6 +220,58 @@ def read_textgrid(path):
         segments[tier_name] = _validate_tier(path, tier_name, tiers[tier_name], grid_start_s, grid_end_s)
     phones = [dataclasses.replace(phone, label=_strip_stress(phone.label)) for phone in segments["phones"]]
     return Alignment(words=segments["words"], phones=phones, duration_s=grid_end_s)
+
+
+ALIGN_TICKS_PER_S = 25000
+"""Time unit of GRID's ``.align`` files: 1/25,000 s (75,000 is the end of a 3 s clip)."""
+
+
+def read_align(path, ticks_per_s=ALIGN_TICKS_PER_S):
+    """Read a word-timing file in the GRID corpus's ``.align`` layout: one ``start end word`` line per word.
+
+    Times are integers in ``1 / ticks_per_s`` s from the start of the clip; ``sil`` and ``sp`` (any of the
+    silence labels a TextGrid may hold) are silence and are not listed.
+
+    Parameters
+    ----------
+    path : str or Path
+    ticks_per_s : int
+
+    Returns
+    -------
+    Alignment
+        ``words`` (lowercase) with their times in seconds, no ``phones`` (the file has none), ``duration_s``
+        the end of the last line.
+
+    Raises
+    ------
+    InputError
+        If the file cannot be read, has a line that is not ``start end word`` with integer times, has
+        intervals out of order or overlapping, or has no words.
+    """
+    try:
+        text = _decode(path, Path(path).read_bytes())
+    except OSError as error:
+        raise InputError(path, f"cannot be read ({error.strerror})",
+                         "give the path of an existing .align file (lines of: start end word)") from error
+    words, previous_end, duration_s = [], 0, 0.0
+    for number, line in enumerate(text.splitlines(), start=1):
+        fields = line.split()
+        if not fields:
+            continue
+        if len(fields) != 3 or not fields[0].isdigit() or not fields[1].isdigit():
+            raise InputError(path, f"line {number} is {line.strip()!r}, not 'start end word' with integer times",
+                             f"write one 'start end word' line per word, times in 1/{ticks_per_s} s")
+        start, end = int(fields[0]), int(fields[1])
+        if end < start or start < previous_end:
+            raise InputError(path, f"line {number}: {start}..{end} ends before it starts or overlaps the line "
+                                   f"before (which ends at {previous_end})", "list the words in time order")
+        previous_end, duration_s = end, end / ticks_per_s
+        if fields[2].lower() not in _SILENCE_LABELS:
+            words.append(Segment(start / ticks_per_s, end / ticks_per_s, fields[2].lower()))
+    if not words:
+        raise InputError(path, "has no words", "give the word timing of the clip's speech")
+    return Alignment(words=words, phones=[], duration_s=duration_s)
 
 
 def _validate_tier(path, tier_name, intervals, grid_start_s, grid_end_s):

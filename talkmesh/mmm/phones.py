@@ -89,10 +89,12 @@ def background_frames(labels, frame_count, min_run=15):
     return cycle[np.arange(frame_count) % len(cycle)]
 
 
-def utterance_ranges(labels, min_silence_frames=10):
+def utterance_ranges(labels, min_silence_frames=10, clip_starts=None):
     """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
 
-    Each utterance keeps half of the silence on either side (the mouth closing and opening).
+    Each utterance keeps half of the silence on either side (the mouth closing and opening). A corpus of many
+    takes is also cut at every take's first frame (``clip_starts``), and each take split on its own, so no
+    utterance spans two takes.
 
     Returns
     -------
@@ -100,6 +102,11 @@ def utterance_ranges(labels, min_silence_frames=10):
         Half-open frame ranges covering the corpus, in order.
     """
     labels = np.asarray(labels)
+    starts = sorted({int(start) for start in (clip_starts if clip_starts is not None else [0])} | {0})
+    if len(starts) > 1:
+        bounds = starts + [len(labels)]
+        return [(first + a, first + b) for first, last in zip(bounds[:-1], bounds[1:])
+                for a, b in utterance_ranges(labels[first:last], min_silence_frames)]
     cuts = [0]
     for label, start, stop in segments(labels):
         if label == SILENCE and stop - start >= min_silence_frames and 0 < start and stop < len(labels):
@@ -108,7 +115,7 @@ def utterance_ranges(labels, min_silence_frames=10):
     return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
-def corpus_split(labels):
+def corpus_split(labels, clip_starts=None):
     """Split the corpus's sentences: of every five, three build the model, one tunes the trajectory
     settings and one is a test set nothing is fitted to (the first three go one to each).
 
@@ -117,9 +124,10 @@ def corpus_split(labels):
     masks : dict of str to (T,) bool
         ``train``, ``tune`` and ``test`` frame masks.
     sets : dict of str to list of (start, stop)
-        The sentences' frame ranges in each set.
+        The sentences' frame ranges in each set; with ``clip_starts`` (a corpus of many takes, see
+        `utterance_ranges`) none spans two takes.
     """
-    ranges = utterance_ranges(labels)
+    ranges = utterance_ranges(labels, clip_starts=clip_starts)
     sets = {"train": [], "tune": [], "test": []}
     roles = ("train", "tune", "test", "train", "train")  # any three sentences give each set one
     for number, span in enumerate(ranges):

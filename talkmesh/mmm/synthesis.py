@@ -6,7 +6,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
-from talkmesh.corpus.digitize import read_frame_labels
+from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.mmm import analysis, morphable, phones, trajectory, warp
@@ -14,7 +14,7 @@ from talkmesh.mmm import analysis, morphable, phones, trajectory, warp
 
 def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
     """Prototypes and PCA from the corpus's training sentences (three of every five; see corpus_split)."""
-    masks, _ = phones.corpus_split(read_frame_labels(labels_path))
+    masks, _ = phones.corpus_split(read_frame_labels(labels_path), read_clip_starts(labels_path))
     with np.load(motion_path) as motion:
         box = motion["mouth_box"]
     model = morphable.build_model(mouth_path, list(flow_paths), n_prototypes=n_prototypes, train_frames=masks["train"],
@@ -60,16 +60,16 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         Flat figures for the mmm metrics: analysis PSNR on test frames, trajectory error before and after
         training, the trained smoothness.
     """
-    labels = read_frame_labels(labels_path)
+    labels, starts = read_frame_labels(labels_path), read_clip_starts(labels_path)
     parameters, psnr = read_analysis(analysis_paths)
-    masks, _ = phones.corpus_split(labels)
-    trained, figures = train_trajectories(parameters, labels, settings)
+    masks, _ = phones.corpus_split(labels, starts)
+    trained, figures = train_trajectories(parameters, labels, settings, clip_starts=starts)
     write_npz(out_path, trained.to_arrays())
     return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
 
 
-def train_trajectories(parameters, labels, settings=None, shared_scale=False):
+def train_trajectories(parameters, labels, settings=None, shared_scale=False, clip_starts=None):
     """The trained phoneme models of a corpus's per-frame parameters (the MMM's, or MeshIK's example weights).
 
     Parameters
@@ -84,6 +84,8 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False):
         Measure the trajectory error of all dimensions in one unit (the RMS of their standard deviations)
         instead of each in its own: for commensurable parameters such as example weights, some of which the
         corpus barely moves.
+    clip_starts : (k,) int, optional
+        First frame of each take of a corpus of many: no sentence spans two (`talkmesh.mmm.phones.corpus_split`).
 
     Returns
     -------
@@ -92,7 +94,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False):
         (normalized RMS), the trained smoothness's median, the test frame count.
     """
     settings = settings or TrajectorySettings()
-    masks, sets = phones.corpus_split(labels)
+    masks, sets = phones.corpus_split(labels, clip_starts)
     models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
                                            order=settings.order, core_fraction=settings.core_fraction,
                                            prior_frames=settings.prior_frames)
@@ -201,6 +203,7 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
         raise InputError(weights_path, f"has {len(weights)} frames, the corpus phones {len(labels)} "
                                        f"({labels_path})",
                          "track and solve the corpus animation again from the current corpus", stale=weights_path)
-    trained, figures = train_trajectories(weights, labels, settings, shared_scale=True)
+    trained, figures = train_trajectories(weights, labels, settings, shared_scale=True,
+                                          clip_starts=read_clip_starts(labels_path))
     write_npz(out_path, trained.to_arrays())
     return figures

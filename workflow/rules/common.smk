@@ -3,6 +3,7 @@
 from pathlib import Path
 
 from talkmesh.core.settings import meshik_settings, validate_config
+from talkmesh.corpus.takes import resolve_takes, take_settings, transcript_files
 from talkmesh.stages.code import library_digest
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
@@ -55,8 +56,27 @@ def film_chunk_count(wildcards):
 # --- the corpus and the utterances -------------------------------------------------------------------
 
 USING_DEMO = config["corpus"]["video"] is None
-CORPUS_VIDEO = f"{DEMO}/corpus.mp4" if USING_DEMO else config["corpus"]["video"]
-CORPUS_TRANSCRIPT = f"{DEMO}/corpus.txt" if USING_DEMO else config["corpus"]["transcript"]
+# one video, or many takes (a folder, glob or list), each with its transcript (talkmesh.corpus.takes)
+CORPUS_TAKES = resolve_takes(f"{DEMO}/corpus.mp4", f"{DEMO}/corpus.txt") if USING_DEMO else resolve_takes(
+    config["corpus"]["video"], config["corpus"]["transcript"])
+CORPUS_VIDEO = CORPUS_TAKES[0].video  # the reference take: its first frame is the corpus's reference frame
+CORPUS_KNOWN_TIMING = any((take.transcript or "").endswith(".align") for take in CORPUS_TAKES)
+
+
+def corpus_videos(wildcards=None):
+    return [take.video for take in CORPUS_TAKES]
+
+
+def corpus_transcripts(wildcards=None):
+    return transcript_files(CORPUS_TAKES)
+
+
+def corpus_metric_files(wildcards=None):
+    """A real corpus's measures, where there is no truth: the rigid points' jitter, and the alignment against the
+    clips' own word timing when their transcripts are .align files."""
+    if USING_DEMO:
+        return []
+    return ["results/metrics/stabilize.json"] + (["results/metrics/align.json"] if CORPUS_KNOWN_TIMING else [])
 SPEECH_FPS = 30000 / 1001
 SPEECH_FROM = config["meshik"]["speech_from"]  # where speech meshes come from: corpus_animation or face_video
 
@@ -100,7 +120,7 @@ def final_targets(wildcards=None):
     targets += [f"results/speech/{name}/alignment.TextGrid" for name in UTTERANCES]
     targets += [f"results/drive/{name}/meshes" for name in DRIVE]
     targets += [f"results/speech/{name}/meshes" for name in UTTERANCES] + export_targets()
-    targets += report_targets()
+    targets += report_targets() + corpus_metric_files()
     if USING_DEMO:
         targets += rules.demo.input + ["results/metrics/align.json", "results/metrics/track.json",
                                        "results/metrics/mmm.json", "results/metrics/speech.json",

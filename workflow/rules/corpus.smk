@@ -4,7 +4,7 @@
 rule digitize:
     """Decode the corpus video into lossless analysis-size frames, exact timing and 16 kHz mono audio."""
     input:
-        CORPUS_VIDEO,
+        corpus_videos,
     output:
         frames="results/corpus/frames.mkv",
         info="results/corpus/info.json",
@@ -12,6 +12,7 @@ rule digitize:
     params:
         code=library_code("digitize.py"),
         size=config["stabilize"]["size"],
+        takes=take_settings(CORPUS_TAKES),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -26,16 +27,18 @@ rule digitize:
 
 
 rule align_corpus:
-    """Force-align the corpus audio to its transcript: a TextGrid and the phone at every frame."""
+    """Force-align the corpus audio to its transcript, each take on its own: a TextGrid and the phone at every
+    frame."""
     input:
         audio="results/corpus/audio.wav",
-        transcript=CORPUS_TRANSCRIPT,
+        transcript=corpus_transcripts,
         info="results/corpus/info.json",
     output:
         textgrid="results/corpus/alignment.TextGrid",
         labels="results/corpus/frame_phones.tsv",
     params:
-        code=library_code("align.py"),
+        code=library_code("align_corpus.py"),
+        takes=take_settings(CORPUS_TAKES),
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -46,7 +49,7 @@ rule align_corpus:
     resources:
         mem_mb=1500,
     script:
-        "../scripts/align.py"
+        "../scripts/align_corpus.py"
 
 
 rule align_utterance:
@@ -123,3 +126,56 @@ rule flow:
         mem_mb=1500,
     script:
         "../scripts/flow.py"
+
+
+if not USING_DEMO:
+
+    # without the demo there is no truth for metrics_corpus: these write the real corpus's measures instead
+    ruleorder: metrics_stabilize_real > metrics_corpus
+    ruleorder: metrics_align_known > metrics_corpus
+
+    rule metrics_stabilize_real:
+        """A real corpus's stabilization without truth: rigid points' frame-to-frame motion in the stabilized
+        frames beside the raw ones (LK within each take), the instrument's noise, the motion's scale and shear."""
+        input:
+            frames="results/corpus/frames.mkv",
+            stabilized="results/corpus/stabilized.mkv",
+            motion="results/corpus/head_motion.npz",
+            info="results/corpus/info.json",
+        output:
+            "results/metrics/stabilize.json",
+        params:
+            code=library_code("metrics_stabilize_real.py"),
+        conda:
+            "../envs/talkmesh.yaml"
+        log:
+            "results/logs/metrics_stabilize_real.log",
+        benchmark:
+            "results/benchmarks/metrics_stabilize_real.tsv"
+        threads: 1
+        resources:
+            mem_mb=1000,
+        script:
+            "../scripts/metrics_stabilize_real.py"
+
+    rule metrics_align_known:
+        """The corpus alignment's word boundaries against the clips' own word timing (.align transcripts)."""
+        input:
+            textgrid="results/corpus/alignment.TextGrid",
+            info="results/corpus/info.json",
+            known=corpus_transcripts,
+        output:
+            "results/metrics/align.json",
+        params:
+            code=library_code("metrics_align_known.py"),
+        conda:
+            "../envs/talkmesh.yaml"
+        log:
+            "results/logs/metrics_align_known.log",
+        benchmark:
+            "results/benchmarks/metrics_align_known.tsv"
+        threads: 1
+        resources:
+            mem_mb=500,
+        script:
+            "../scripts/metrics_align_known.py"

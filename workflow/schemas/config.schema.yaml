@@ -7,8 +7,14 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      video: {type: ["string", "null"]}
-      transcript: {type: ["string", "null"]}
+      video:
+        oneOf:
+          - type: ["string", "null"]
+          - {type: array, items: {type: string}, minItems: 1}
+      transcript:
+        oneOf:
+          - type: ["string", "null"]
+          - {type: array, items: {type: string}, minItems: 1}
   meshes:
     type: object
     additionalProperties: false

@@ -1,7 +1,7 @@
 """Snakemake adapter for the digitize rule."""
-from talkmesh.corpus.digitize import digitize
+from talkmesh.corpus.takes import digitize_takes
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
     output = snakemake.output
-    digitize(snakemake.input[0], output.frames, output.info, output.audio, snakemake.params.size)
+    digitize_takes(snakemake.params.takes, output.frames, output.info, output.audio, snakemake.params.size)
