@@ -45,6 +45,35 @@ def test_snakemake_stops_at_start_up_on_a_wrong_key(repo_root, tmp_path):
     assert not (tmp_path / "results").exists()
 
 
+@pytest.mark.parametrize("section, key, text, value", [
+    ("demo", "seconds", "11", 11), ("demo", "seconds", "2.5", 2.5), ("meshik", "constraint_weight", "1e-2", 0.01),
+    ("meshes", "simplify_to", "null", None), ("meshik", "weight_bounds", ["0", "1.5"], [0, 1.5]),
+    ("export", "glb", "false", False), ("tracking", "field_of_view_deg", "30", 30),
+    ("tracking", "field_of_view_deg", "auto", "auto"), ("meshes", "reference", "11", "11"),
+])
+def test_command_line_text_is_taken_as_the_number_the_schema_wants(defaults, section, key, text, value):
+    # snakemake --config demo='{seconds: 11}' hands over the nested values as text
+    config, schema = copy.deepcopy(defaults[0]), defaults[1]
+    config[section][key] = text
+    validate_config(config, schema)
+    assert config[section][key] == value and type(config[section][key]) is type(value)
+
+
+def test_text_that_is_no_number_is_still_refused(defaults):
+    config, schema = copy.deepcopy(defaults[0]), defaults[1]
+    config["demo"].update(seconds="eleven", seed="3")
+    with pytest.raises(InputError, match=r"demo\.seconds: has the value 'eleven'"):
+        validate_config(config, schema)
+
+
+def test_snakemake_takes_a_number_given_on_the_command_line(repo_root, tmp_path):
+    result = subprocess.run(["snakemake", "-s", str(repo_root / "Snakefile"), "--directory", str(tmp_path), "-n",
+                             "--cores", "1", "--config", "demo={seconds: 11, held_out: 2}", "--quiet", "rules"],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "demo_film_chunk" in result.stdout and not (tmp_path / "results").exists()
+
+
 
 @pytest.mark.parametrize("section", ["mmm.trajectory", "meshik"])
 def test_the_schema_config_yaml_and_the_settings_objects_give_the_same_defaults(defaults, section):

@@ -22,6 +22,10 @@ def load_schema(path):
 def validate_config(config, schema_path):
     """Raise InputError naming the first wrong key (as a dotted path) unless ``config`` fits the schema.
 
+    Values given on the command line come as text (``--config demo='{seconds: 11}'``: Snakemake reads the nested
+    YAML with all scalars as strings); where the schema takes no text but the text read as YAML fits it, ``config``
+    is changed in place to hold the value (``11``, ``0.5``, ``true``, ``null``).
+
     Parameters
     ----------
     config : dict
@@ -32,6 +36,9 @@ def validate_config(config, schema_path):
     import jsonschema  # validation only: the settings objects stay light to import
 
     schema = load_schema(schema_path)
+    for key, value in list(config.items()):
+        if key in schema.get("properties", {}):
+            config[key] = _typed(value, schema["properties"][key])
     validator = jsonschema.Draft202012Validator(schema)
     errors = sorted(validator.iter_errors(config), key=lambda error: (len(error.path), list(map(str, error.path))))
     if not errors:
@@ -54,6 +61,36 @@ def validate_config(config, schema_path):
         raise InputError(f"config key {key}", error.message, "add it (see config.yaml for the defaults)")
     raise InputError(f"config key {key}", f"has the value {error.instance!r}: {error.message}",
                      f"give a value that fits {Path(schema_path).name} (see config.yaml for an example)")
+
+
+def _typed(value, schema):
+    """``value`` with the strings that ``schema`` refuses, but takes once read as YAML, read so (a copy where any
+    changed); a value that fits, or that reading does not make fit, is returned unchanged."""
+    import jsonschema
+
+    if jsonschema.Draft202012Validator(schema).is_valid(value):
+        return value
+    for alternative in schema.get("oneOf", []) + schema.get("anyOf", []):
+        typed = _typed(value, alternative)
+        if typed is not value and jsonschema.Draft202012Validator(schema).is_valid(typed):
+            return typed
+    if isinstance(value, dict):
+        properties, others = schema.get("properties", {}), schema.get("additionalProperties")
+        typed = {key: _typed(item, properties.get(key, others if isinstance(others, dict) else {}))
+                 for key, item in value.items()}
+        return typed if any(typed[key] is not value[key] for key in value) else value
+    if isinstance(value, list) and isinstance(schema.get("items"), dict):
+        typed = [_typed(item, schema["items"]) for item in value]
+        return typed if any(new is not old for new, old in zip(typed, value)) else value
+    if isinstance(value, str):
+        try:
+            read = yaml.safe_load(value)
+            read = float(read) if isinstance(read, str) else read  # 1e-2: YAML 1.1 wants 1.0e-2
+        except (yaml.YAMLError, ValueError):
+            return value
+        if not isinstance(read, str) and jsonschema.Draft202012Validator(schema).is_valid(read):
+            return read
+    return value
 
 
 @dataclasses.dataclass(frozen=True)
