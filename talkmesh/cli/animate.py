@@ -78,7 +78,8 @@ class Model:
 
 
 def load_model(folder):
-    """Read and check a finished run's model (:data:`MODEL_FILES` in ``folder``).
+    """Read and check a finished run's model (:data:`MODEL_FILES` in ``folder``, a run's ``results/`` folder, or in
+    ``folder/results``).
 
     Raises
     ------
@@ -93,6 +94,8 @@ def load_model(folder):
     folder = Path(folder)
     if not folder.is_dir():
         raise InputError(folder, "is not a folder", "give a finished run's results/ folder as MODEL")
+    if not (folder / MODEL_FILES["examples"]).exists() and (folder / "results" / MODEL_FILES["examples"]).exists():
+        folder = folder / "results"  # the run's folder, holding results/
     paths = {role: folder / name for role, name in MODEL_FILES.items()}
     missing = [path for path in paths.values() if not path.is_file()]
     if missing:

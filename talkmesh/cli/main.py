@@ -16,7 +16,7 @@ trajectory model, and writes the deliverables: a glTF 2.0 morph animation, ARKit
 CSV layout, USD, the word/phone/viseme timeline, one PLY mesh per frame. The numbers are those the workflow's
 rules give for the same utterance.
 
-MODEL is a finished run's results/ folder (snakemake --cores 2 makes one); the command reads
+MODEL is a finished run's results/ folder, or the run's folder (snakemake --cores 2 makes one); the command reads
 meshik/examples.npz, meshik/speech_model.npz, corpus/weights.npz and corpus/frame_phones.tsv from it.
 AUDIO is any file ffmpeg reads (WAV, FLAC, MP3, M4A, a video with sound)."""
 
@@ -82,13 +82,21 @@ def main(argv=None):
         print("talkmesh animate: error: --transcript goes with AUDIO; in --batch each line has its own",
               file=sys.stderr)
         return 2
+    import logging
+
     from talkmesh.core.errors import InputError
 
+    logger = logging.getLogger("talkmesh")
+    level = logger.level
+    if arguments.quiet:
+        logger.setLevel(logging.ERROR)  # the library's warnings too (a phoneme the corpus never had)
     try:
         return _animate(arguments)
     except InputError as error:
         print(f"talkmesh animate: error: {error}", file=sys.stderr)
         return 2
+    finally:
+        logger.setLevel(level)
 
 
 def _animate(arguments):
