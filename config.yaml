@@ -6,9 +6,9 @@ corpus:
   transcript: null   # its text (one sentence per line), a Praat TextGrid or a GRID .align word timing; for many takes: null (a <clip>.txt, .TextGrid or .align beside each clip), a folder or glob of them, or a .txt with one line per clip
 
 meshes:
-  examples: null          # folder or glob of OBJ/PLY example meshes of one connectivity; null uses the demo rig
+  examples: null          # folder, glob or list of OBJ/PLY example meshes of one connectivity; null uses the demo rig
   reference: null         # which example is neutral (file stem); null: "neutral"
-  feature_vertices: null  # JSON with the 48 vertex ids in tracking-point order
+  feature_vertices: null  # JSON with the 48 vertex ids in tracking-point order; null: feature_vertices.json, else vertex_indices.json (iBUG-68 idx_to_landmark_verts) beside the meshes, else found on a frontal render of the neutral mesh
   simplify_to: null       # decimate all examples to this many vertices, keeping one connectivity
 
 tracking:

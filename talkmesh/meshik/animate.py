@@ -17,28 +17,44 @@ from talkmesh.meshik.constraints import (
     estimate_field_of_view,
     remove_head_pose,
 )
-from talkmesh.meshik.examples import check_vertex_ids, load_examples, read_vertex_ids, simplify_examples
+from talkmesh.meshik.examples import check_vertex_ids, load_examples, simplify_examples
 from talkmesh.meshik.solver import MeshIK
 
 
 def prepare_examples(source, feature_vertices_path, out_path, reference=None, simplify_to=None):
-    """Load and check the example meshes, optionally decimate them to one shared smaller connectivity,
-    and write what MeshIK needs.
+    """Load and check the example meshes, find their 48 feature vertices, optionally decimate them to one shared
+    smaller connectivity, and write what MeshIK needs.
+
+    Parameters
+    ----------
+    source : str, Path or sequence of str/Path
+        A folder, a glob or a list of mesh files (``meshes.examples``).
+    feature_vertices_path : str, Path or None
+        The ``meshes.feature_vertices`` file; None takes ``feature_vertices.json`` or ``vertex_indices.json``
+        beside the meshes, else finds them on the neutral mesh's render
+        (:func:`talkmesh.meshik.feature_vertices.choose_feature_vertices`).
+    out_path : str or Path
+    reference : int, str or None
+        The neutral example (``meshes.reference``).
+    simplify_to : int, optional
+        ``meshes.simplify_to``.
 
     Writes ``out_path`` (npz): ``names (k,)``, ``vertices (k, n, 3)``, ``faces (m, 3)``, ``reference``,
     ``handles (48,)`` (feature vertex ids in the written meshes) and ``source_ids (n,)`` (each vertex's id
     in the original meshes).
     """
+    # the renderer and the face detector load only here, not for every reader of this module
+    from talkmesh.meshik.feature_vertices import beside_meshes, choose_feature_vertices
+
     examples = load_examples(source, reference=reference)
-    handles = read_vertex_ids(feature_vertices_path, examples.vertices.shape[1])
-    if len(handles) != 48:
-        raise InputError(feature_vertices_path, f"has {len(handles)} vertex ids, tracking gives 48 points",
-                         "list the 48 feature vertices in tracking-point order (talkmesh/core/features.py)")
+    folder, neutral_path = beside_meshes(source, examples.names[examples.reference])
+    handles, where = choose_feature_vertices(examples.neutral, examples.faces, folder, given=feature_vertices_path,
+                                             neutral_path=neutral_path)
     source_ids = np.arange(examples.vertices.shape[1])
     if simplify_to is not None and simplify_to < examples.vertices.shape[1]:
         simplified = simplify_examples(examples, simplify_to, keep=handles)
         examples, handles, source_ids = simplified.examples, simplified.remap(handles), simplified.vertex_ids
-    check_vertex_ids(handles, examples.vertices.shape[1], feature_vertices_path)
+    check_vertex_ids(handles, examples.vertices.shape[1], where)
     write_npz(out_path, {"names": np.array(examples.names), "vertices": examples.vertices, "faces": examples.faces,
                          "reference": np.int64(examples.reference), "handles": np.asarray(handles),
                          "source_ids": np.asarray(source_ids)})

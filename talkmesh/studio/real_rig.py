@@ -28,7 +28,6 @@ Texture
 Why one module: loading, orienting, scaling, texturing and the part materials all key on the rig's vertex ranges
 (``ICT_PARTS``) and feature vertices; apart, those ranges would be passed between modules for no reader's gain.
 """
-import json
 import logging
 from pathlib import Path
 from types import SimpleNamespace
@@ -39,9 +38,14 @@ from scipy.interpolate import splev, splprep
 from scipy.spatial import cKDTree
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.features import FEATURE_INDEX, FEATURE_NAMES
+from talkmesh.core.features import FEATURE_NAMES
 from talkmesh.core.geometry import vertex_normals
-from talkmesh.meshik.examples import check_vertex_ids, load_examples
+from talkmesh.meshik.examples import load_examples
+from talkmesh.meshik.feature_vertices import (
+    IBUG68_OF_FEATURE,  # noqa: F401  (tests and benchmarks import the iBUG-68 pair from here too)
+    feature_vertices_beside,
+    features_from_ibug68,  # noqa: F401
+)
 from talkmesh.studio.layout import Identity, smoothstep
 from talkmesh.studio.rig import Rig, build_rig, fit_plane
 from talkmesh.studio.textures import TEXELS_PER_CM, cavity_texture, eye_texture, tongue_texture, value_noise
@@ -88,18 +92,6 @@ ICT_PARTS = (
 )
 # The outer (sclera and cornea) shell of each ICT eyeball; the iris shell sits inside it.
 _ICT_SCLERA = {"left": (21451, 22221), "right": (23021, 23791)}
-
-# iBUG / Multi-PIE 68-point landmark number of each of the 48 feature points, in FEATURE_NAMES order;
-# below_lower_lip (None) is the face vertex nearest the middle of landmarks 57 and 8.
-IBUG68_OF_FEATURE = (
-    36, 37, 39, 41, 42, 44, 45, 46,  # eyes: corners, one upper and the lower lid point below it
-    17, 19, 21, 22, 24, 26,  # brows
-    27, 30, 31, 35,  # nose bridge, tip, wings
-    *range(48, 60), *range(60, 68),  # outer and inner lip
-    0, 2, 4, 6, 8, 10, 12, 14, 16, None,  # jaw and cheeks
-)
-assert len(IBUG68_OF_FEATURE) == len(FEATURE_NAMES)
-
 
 # --- the files ---------------------------------------------------------------------------------------------
 
@@ -284,7 +276,7 @@ def read_feature_vertices(folder, neutral, face_area):
 
     From ``feature_vertices.json`` (a list of 48 ids, or ``{"vertices": [...]}`` as the studio writes it) or
     from the 68 iBUG landmarks of ``vertex_indices.json`` (``idx_to_landmark_verts``) by
-    :data:`IBUG68_OF_FEATURE`.
+    :data:`talkmesh.meshik.feature_vertices.IBUG68_OF_FEATURE`.
 
     Parameters
     ----------
@@ -297,54 +289,12 @@ def read_feature_vertices(folder, neutral, face_area):
     -------
     (48,) int64
     """
-    folder = Path(folder)
-    feature_file, landmark_file = folder / "feature_vertices.json", folder / "vertex_indices.json"
-    if feature_file.is_file():
-        ids = _read_json(feature_file)
-        ids = ids.get("vertices") if isinstance(ids, dict) else ids
-        if not isinstance(ids, list) or len(ids) != len(FEATURE_NAMES):
-            raise InputError(feature_file, f"does not hold a list of {len(FEATURE_NAMES)} vertex ids",
-                             "give the 48 feature vertex ids in talkmesh.core.features.FEATURE_NAMES order")
-        return check_vertex_ids(ids, len(neutral), feature_file)
-    if landmark_file.is_file():
-        landmarks = _read_json(landmark_file)
-        landmarks = landmarks.get("idx_to_landmark_verts") if isinstance(landmarks, dict) else None
-        if not isinstance(landmarks, list) or len(landmarks) != 68:
-            raise InputError(landmark_file, "has no 68-entry idx_to_landmark_verts list",
-                             "give the 68 iBUG landmark vertex ids under idx_to_landmark_verts")
-        landmarks = check_vertex_ids(landmarks, len(neutral), landmark_file)
-        return features_from_ibug68(landmarks, neutral, face_area)
-    raise InputError(folder, "has neither feature_vertices.json nor vertex_indices.json",
-                     "add feature_vertices.json with the 48 feature vertex ids in talkmesh.core.features order")
-
-
-def _read_json(path):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as error:
-        raise InputError(path, f"cannot be read as JSON ({error})", "write it as JSON") from None
-
-
-def features_from_ibug68(landmarks, neutral, face_area):
-    """The 48 feature vertices from 68 iBUG landmark vertex ids (see :data:`IBUG68_OF_FEATURE`).
-
-    Parameters
-    ----------
-    landmarks : (68,) int
-    neutral : (n, 3) float64
-    face_area : (k,) int
-        Candidates for ``below_lower_lip``: the nearest of them to the middle of landmarks 57 and 8.
-
-    Returns
-    -------
-    (48,) int64
-    """
-    landmarks = np.asarray(landmarks, dtype=np.int64)
-    ids = [landmarks[number] if number is not None else -1 for number in IBUG68_OF_FEATURE]
-    middle = 0.5 * (neutral[landmarks[57]] + neutral[landmarks[8]])
-    candidates = np.setdiff1d(face_area, ids)
-    ids[FEATURE_INDEX["below_lower_lip"]] = candidates[np.argmin(np.linalg.norm(neutral[candidates] - middle, axis=1))]
-    return check_vertex_ids(np.array(ids), len(neutral), "68-landmark feature vertices")
+    found = feature_vertices_beside(folder, neutral, face_area)
+    if found is None:
+        raise InputError(folder, "has neither feature_vertices.json nor a vertex_indices.json with a 68-entry "
+                                 "idx_to_landmark_verts list",
+                         "add feature_vertices.json with the 48 feature vertex ids in talkmesh.core.features order")
+    return found[0]
 
 
 def placement(neutral, features, where):

@@ -19,7 +19,10 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      examples: {type: ["string", "null"]}
+      examples:
+        oneOf:
+          - type: ["string", "null"]
+          - {type: array, items: {type: string}, minItems: 1}
       reference: {type: ["string", "null"]}
       feature_vertices: {type: ["string", "null"]}
       simplify_to: {type: ["integer", "null"], minimum: 100}
