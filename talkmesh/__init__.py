@@ -17,7 +17,8 @@ data), never from one below (nearer the workflow). ``tests/test_layout.py`` chec
   constraints, and a clip's meshes frame by frame. ``talkmesh.meshik.MeshIK`` is the public solver.
 - ``talkmesh.export``: blendshape fits and glTF, ARKit and Live Link curves, the timeline, Blender.
 - ``talkmesh.studio``: the embedded demo studio (rig, speech, articulation, film, truth).
-- ``talkmesh.report``: measures against the demo truth, figures and the preview video.
+- ``talkmesh.report``: measures against the demo truth and of a real speaker against his own video, figures and
+  the preview video.
 - ``talkmesh.stages``: one module per workflow rules file, the rules' work, the rule to rerun for a stale file and
   each rule's library-code digest; the only package that names a rule.
 - ``talkmesh.cli``: the ``talkmesh`` command (``talkmesh animate``: one more line of speech from a finished run's model).

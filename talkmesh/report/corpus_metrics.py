@@ -68,14 +68,17 @@ def known_alignment_metrics(textgrid_path, info_path, tolerance_ms=40.0):
     Returns
     -------
     dict
-        ``word_boundaries_within_40ms`` (fraction; named after ``tolerance_ms``), ``word_boundary_error_mean_ms``,
+        ``word_boundaries_within_40ms`` (fraction; named after ``tolerance_ms``), the same without each clip's
+        first word start and last word end (``inner_``: where speech begins out of silence and fades into it, the
+        known timing of GRID is least sure: on clips starting with "lay" it begins up to 0.4 s before the voice),
+        ``word_boundary_error_mean_ms``,
         ``..._median_ms``, ``..._max_ms``, the worst clip's mean error and its index, ``word_boundaries``,
         ``clips``.
     """
     info = read_info(info_path)
     alignment = read_textgrid(textgrid_path)
     fps = info["fps"]
-    errors, worst = [], (-1.0, -1)
+    errors, inner, worst = [], [], (-1.0, -1)
     for number, clip in enumerate(info.get("clips", [])):
         if not (clip.get("transcript") or "").endswith(".align"):
             continue
@@ -86,12 +89,14 @@ def known_alignment_metrics(textgrid_path, info_path, tolerance_ms=40.0):
                                    for word in known.words], phones=[], duration_s=end_s)
         clip_errors = boundary_errors_ms(Alignment(words=words, phones=[], duration_s=end_s), shifted).words_ms
         errors.append(clip_errors)
+        inner.append(clip_errors[1:-1])  # (start, end) per word in order: the speech's onset and offset left out
         if len(clip_errors) and clip_errors.mean() > worst[0]:
             worst = (float(clip_errors.mean()), number)
     if not errors:
         raise ValueError(f"{info_path}: no clip has a .align transcript to measure against")
-    measured, errors = len(errors), np.concatenate(errors)
+    measured, errors, inner = len(errors), np.concatenate(errors), np.concatenate(inner)
     return {f"word_boundaries_within_{tolerance_ms:g}ms": float(np.mean(errors <= tolerance_ms)),
+            f"inner_word_boundaries_within_{tolerance_ms:g}ms": float(np.mean(inner <= tolerance_ms)),
             "word_boundary_error_mean_ms": float(errors.mean()),
             "word_boundary_error_median_ms": float(np.median(errors)),
             "word_boundary_error_max_ms": float(errors.max()),
