@@ -6,10 +6,12 @@ vertex list is given or lies beside the meshes) on:
 - the demo rig (``build_rig(0)``), against the rig's own 48 feature vertex ids;
 - when the real data is present (TALKMESH_DATA, default ../shared/data), the ICT Face Model's neutral head
   (26,719 vertices, eyeballs, teeth and lashes included), against the ids the studio derives from its iBUG-68
-  list (``vertex_indices.json``, ``idx_to_landmark_verts``, by ``IBUG68_OF_FEATURE``), and against the same
-  landmarks taken the detector's way (``talkmesh.tracking.landmarks.IBUG68_TO_POINTS``: jaw line iBUG 1, 4, 6,
-  7, 8, 9, 10, 12, 15, eye lids and nose tip as means), which tells the finder's error from the two lists'
-  different definitions.
+  list (``vertex_indices.json``, ``idx_to_landmark_verts``, by
+  :func:`talkmesh.meshik.feature_vertices.features_from_ibug68`, the detector's definition of each point), and
+  against the face vertex nearest to each point of the same landmarks weighed here by
+  ``talkmesh.tracking.landmarks.IBUG68_TO_POINTS`` (jaw line iBUG 1, 4, 6, 7, 8, 9, 10, 12, 15, eye lids and
+  nose tip as means), a check written apart from the library's: the two agree unless two points share a
+  nearest vertex.
 
 Per point group (eyes, brows, nose, outer lips, inner lips, jaw and chin) and over all 48: mean and largest
 distance from the found vertex to the listed one, in mesh units and in % of the listed outer eye corners'

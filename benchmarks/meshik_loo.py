@@ -94,7 +94,8 @@ def ict_case(data, vertex_count=3200, expressions=ICT_EXPRESSIONS):
     """The ICT face area with ``expressions``, simplified to about ``vertex_count`` vertices (None: full)."""
     from talkmesh.io.obj import read_obj
     from talkmesh.meshik.examples import ExampleSet, simplify_examples
-    from talkmesh.studio.real_rig import face_regions, features_from_ibug68
+    from talkmesh.meshik.feature_vertices import features_from_ibug68
+    from talkmesh.studio.real_rig import face_regions
 
     folder = Path(data) / "meshes" / "ict-facekit"
     neutral, faces = read_obj(folder / "generic_neutral_mesh.obj")

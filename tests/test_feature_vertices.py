@@ -9,10 +9,16 @@ from helpers.meshes import bend, wavy_grid
 from scipy.spatial import cKDTree
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.features import EYE_OUTER_CORNERS
+from talkmesh.core.features import EYE_OUTER_CORNERS, FEATURE_INDEX
 from talkmesh.io.ply import write_ply
 from talkmesh.meshik.animate import prepare_examples
-from talkmesh.meshik.feature_vertices import IBUG68_OF_FEATURE, features_from_ibug68, find_feature_vertices
+from talkmesh.meshik.feature_vertices import (
+    feature_vertices_beside,
+    features_from_ibug68,
+    find_feature_vertices,
+    landmark_parts,
+)
+from talkmesh.tracking.landmarks import IBUG68_TO_POINTS
 
 GROUPS = {"eyes": range(8), "brows": range(8, 14), "nose": range(14, 18), "outer lips": range(18, 30),
           "inner lips": range(30, 38), "jaw and chin": range(38, 48)}
@@ -75,11 +81,33 @@ def test_prepare_examples_takes_the_given_file_then_the_ones_beside_the_meshes(r
 
     (examples / "feature_vertices.json").unlink()
     prepare_examples(str(examples / "*.ply"), None, tmp_path / "ibug.npz")
-    expected = features_from_ibug68(landmarks, rig.neutral, np.arange(len(rig.neutral)))
+    # the candidates: the connected parts of the mesh the landmarks lie on
+    expected = features_from_ibug68(landmarks, rig.neutral, landmark_parts(landmarks, rig.faces, len(rig.neutral)))
     np.testing.assert_array_equal(handles(tmp_path / "ibug.npz"), expected)
-    named = [index for index, number in enumerate(IBUG68_OF_FEATURE) if number is not None]
-    np.testing.assert_array_equal(expected[named], landmarks[[IBUG68_OF_FEATURE[index] for index in named]])
+    single = np.flatnonzero((IBUG68_TO_POINTS == 1.0).any(axis=1))  # points the detector takes from one landmark
+    np.testing.assert_array_equal(expected[single], landmarks[IBUG68_TO_POINTS[single].argmax(axis=1)])
     assert f"feature vertices from {examples / 'vertex_indices.json'}" in caplog.text
+
+
+def test_feature_vertices_from_68_landmarks_are_the_detectors_points_and_distinct():
+    rng = np.random.default_rng(1)
+    landmarks = np.arange(68)
+    vertices = rng.uniform(-10.0, 10.0, (68, 3))
+    vertices[8] = vertices[57] + [0.0, -4.0, 0.0]
+    lip_to_chin = 0.5 * (vertices[57] + vertices[8])
+    vertices[58] = lip_to_chin + [0.1, 0.0, 0.0]  # a lip landmark nearest to the middle of 57 and 8
+    lid_middle = 0.5 * (vertices[37] + vertices[38])
+    # vertices 68, 69, 70: near the lid's middle, a little further from the lip-to-chin middle than 58, the lid again
+    vertices = np.vstack([vertices, lid_middle + 0.01, lip_to_chin + [0.0, 0.0, 0.13], lid_middle + 0.05])
+    ids = features_from_ibug68(landmarks, vertices, np.arange(len(vertices)))
+    assert len(np.unique(ids)) == 48
+    assert ids[FEATURE_INDEX["right_eye_top"]] == 68  # nearest to the mean of lid landmarks 37 and 38
+    assert ids[FEATURE_INDEX["chin"]] == 8 and ids[FEATURE_INDEX["right_jaw_upper"]] == 4  # the detector's jaw
+    # landmark 58's own point (distance 0) keeps its vertex; below the lower lip takes its next nearest
+    assert ids[FEATURE_INDEX["lip_outer_lower_2"]] == 58 and ids[FEATURE_INDEX["below_lower_lip"]] == 69
+    # only candidates are taken: without vertex 68 the lid's top goes to its next nearest
+    without = np.setdiff1d(np.arange(len(vertices)), [68])
+    assert features_from_ibug68(landmarks, vertices, without)[FEATURE_INDEX["right_eye_top"]] == 70
 
 
 def test_prepare_examples_finds_the_feature_vertices_when_none_are_listed(rig, examples, tmp_path, caplog):
@@ -128,26 +156,26 @@ def test_the_config_takes_the_example_meshes_as_a_folder_a_glob_or_a_list_of_fil
 @pytest.mark.data
 def test_feature_vertices_found_on_the_ict_neutral_lie_near_its_landmark_list():
     from talkmesh.meshik.examples import load_mesh
-    from talkmesh.tracking.landmarks import IBUG68_TO_POINTS
 
     ict = real_data("meshes", "ict-facekit")
     vertices, faces = load_mesh(ict / "generic_neutral_mesh.obj")
     landmarks = np.array(json.loads((ict / "vertex_indices.json").read_text())["idx_to_landmark_verts"])
     face_area = np.arange(9409)  # ICT's face (talkmesh.studio.real_rig.ICT_FACE_AREA)
     listed = features_from_ibug68(landmarks, vertices, face_area)
+    # the landmarks weighed the detector's way, each to its nearest face vertex (no two share one on ICT)
+    _, detector_way = cKDTree(vertices[face_area]).query(IBUG68_TO_POINTS @ vertices[landmarks])
+    np.testing.assert_array_equal(listed, face_area[detector_way])
+    # meshik_prepare's default candidates, the parts the landmarks lie on, keep the lids' middles off the eyeballs
+    beside = feature_vertices_beside(ict, vertices, faces=faces)
+    np.testing.assert_array_equal(beside[0], listed)
     found = find_feature_vertices(vertices, faces, ict)
     distance = distances_in_eye_spans(vertices, found, listed)
-    # measured (benchmarks/feature_vertices.py), mean and worst % of the eye span per group:
-    # eyes 5.9 / 8.5, brows 8.3 / 9.1, nose 5.0 / 7.0, outer lips 2.6 / 4.5, inner lips 2.6 / 4.4, jaw 27.2 / 47.5
-    bounds = {"eyes": (8, 11), "brows": (10.5, 12), "nose": (7, 9.5), "outer lips": (4, 6.5), "inner lips": (4, 6.5),
-              "jaw and chin": (33, 55)}
+    # measured (benchmarks/feature_vertices.py), mean and worst % of the eye span per group: eyes 3.0 / 5.2,
+    # brows 8.3 / 9.1, nose 5.0 / 7.0, outer lips 2.6 / 4.5, inner lips 2.6 / 4.4, jaw 8.8 / 13.9; all 4.9 / 13.9.
+    # (From the list's old reading, jaw iBUG 0, 2, ..., 16 and one lid landmark: eyes 5.9, jaw 27.2, all 9.2.)
+    bounds = {"eyes": (4.5, 7), "brows": (10.5, 12), "nose": (7, 9.5), "outer lips": (4, 6.5), "inner lips": (4, 6.5),
+              "jaw and chin": (11.5, 18)}
     for group, (mean_bound, worst_bound) in bounds.items():
         group_distance = distance[list(GROUPS[group])]
         assert group_distance.mean() < mean_bound and group_distance.max() < worst_bound, (group, group_distance)
-    # The jaw is far mostly by definition: the list takes iBUG 0, 2, 4, ... 16 for the jaw line, the detector (and
-    # so tracking) 1, 4, 6, 7, 8, 9, 10, 12, 15. Against ICT's landmarks taken the detector's way: mean 8.8 %,
-    # worst 13.9 %; everything 4.9 % on average.
-    _, detector_way = cKDTree(vertices[face_area]).query(IBUG68_TO_POINTS @ vertices[landmarks])
-    distance = distances_in_eye_spans(vertices, found, face_area[detector_way])
-    jaw = distance[list(GROUPS["jaw and chin"])]
-    assert jaw.mean() < 11.5 and jaw.max() < 18 and distance.mean() < 6.5, distance.round(1)
+    assert distance.mean() < 6.5, distance.round(1)

@@ -181,7 +181,8 @@ def test_simplify_keeps_vertices_that_share_a_position_apart_with_their_own_tria
 @pytest.mark.data
 def test_the_whole_ict_head_as_shipped_simplifies_to_3200_vertices_and_maps_back(tmp_path):
     from talkmesh.meshik.animate import prepare_examples
-    from talkmesh.studio.real_rig import ICT_FACE_AREA, features_from_ibug68
+    from talkmesh.meshik.feature_vertices import features_from_ibug68
+    from talkmesh.studio.real_rig import ICT_FACE_AREA
 
     ict = real_data("meshes", "ict-facekit")
     folder = tmp_path / "ict"

@@ -6,7 +6,8 @@ Where they come from, first found first (:func:`choose_feature_vertices`):
    a JSON list or ``{"vertices": [...]}`` as the studio writes it);
 2. ``feature_vertices.json`` beside the meshes (the same);
 3. ``vertex_indices.json`` beside the meshes with the 68 iBUG landmark vertex ids under
-   ``idx_to_landmark_verts`` (as the ICT Face Model ships), by :data:`IBUG68_OF_FEATURE`;
+   ``idx_to_landmark_verts`` (as the ICT Face Model ships), taken the detector's way
+   (:func:`features_from_ibug68`);
 4. found on frontal renders of the neutral mesh (:func:`find_feature_vertices`).
 
 "Beside the meshes" is the folder ``meshes.examples`` names, or the neutral mesh file's folder when it is a
@@ -20,7 +21,13 @@ Found on a render
     seen there (the front layer, so not the mouth's inside between closed lips nor the side of the head just
     off the cheek's outline), and the visible vertex nearest to it in 3D. Image and mesh thus use the
     detector's one definition of each point, which is what tracking a real video with the same detector gives
-    (its jaw line, iBUG 1, 4, 6, 7, 8, 9, 10, 12 and 15, is not :data:`IBUG68_OF_FEATURE`'s).
+    (its jaw line is iBUG 1, 4, 6, 7, 8, 9, 10, 12 and 15, not 0, 2, ..., 16).
+From 68 iBUG landmark vertices
+    Each point is the vertex nearest (in 3D) to the mean of the landmark vertices the detector makes it from
+    (:data:`talkmesh.tracking.landmarks.IBUG68_TO_POINTS`: the jaw line above, each eye's top and bottom the
+    middle of two lid landmarks, the nose tip 0.7 of iBUG 30 and 0.3 of 33, below the lower lip the middle of 57
+    and 8), among the face's vertices: those the caller gives (the studio: ICT's face area), else the connected
+    parts of the mesh the landmarks lie on (so not the eyeballs under the lids' middle points).
 Frame
     The meshes are taken as y up and z out of the face (ICT, ARKit, glTF, the demo rig), else z up and the face
     towards -y (Blender's front view); a render with no face found in either is refused with the fix (give
@@ -28,9 +35,8 @@ Frame
     the face the detector found.
 Accuracy (``benchmarks/feature_vertices.py``)
     Mean distance to the listed vertices, in % of the outer eye corners' distance: the ICT Face Model's neutral
-    head 9.2 % from its iBUG-68 list (eyes 5.9, brows 8.3, nose 5.0, lips 2.6, jaw line 27: other iBUG points)
-    and 4.9 % (jaw line 8.8, worst point 13.9) from its landmarks taken the detector's way; the demo rig 7.1 %
-    from its own ids (worst 21: a cheek). 2 to 3 s a mesh.
+    head 4.9 % from the ids of its iBUG-68 list (eyes 3.0, brows 8.3, nose 5.0, lips 2.6, jaw line 8.8, worst
+    point 13.9: the left upper jaw); the demo rig 7.1 % from its own ids (worst 21: a cheek). 2 to 3 s a mesh.
 """
 import glob
 import json
@@ -42,29 +48,18 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.features import EYE_OUTER_CORNERS, FEATURE_INDEX, FEATURE_NAMES
+from talkmesh.core.features import EYE_OUTER_CORNERS, FEATURE_NAMES
 from talkmesh.core.geometry import vertex_normals
 from talkmesh.core.progress import log
 from talkmesh.core.render import Camera, DirectionalLight, rasterize, shade
 from talkmesh.meshik.examples import check_vertex_ids, read_vertex_ids
-from talkmesh.tracking.landmarks import detect_face_points
+from talkmesh.tracking.landmarks import IBUG68_TO_POINTS, detect_face_points
 
 FEATURE_FILE = "feature_vertices.json"
 LANDMARK_FILE = "vertex_indices.json"
 MESH_SUFFIXES = (".obj", ".ply")  # as talkmesh.meshik.examples reads
 GIVE_THEM = ("give meshes.feature_vertices: a JSON list of the 48 vertex ids in the order of "
              "talkmesh.core.features.FEATURE_NAMES")
-
-# iBUG / Multi-PIE 68-point landmark number of each of the 48 feature points, in FEATURE_NAMES order;
-# below_lower_lip (None) is the vertex nearest the middle of landmarks 57 and 8.
-IBUG68_OF_FEATURE = (
-    36, 37, 39, 41, 42, 44, 45, 46,  # eyes: corners, one upper and the lower lid point below it
-    17, 19, 21, 22, 24, 26,  # brows
-    27, 30, 31, 35,  # nose bridge, tip, wings
-    *range(48, 60), *range(60, 68),  # outer and inner lip
-    0, 2, 4, 6, 8, 10, 12, 14, 16, None,  # jaw and cheeks
-)
-assert len(IBUG68_OF_FEATURE) == len(FEATURE_NAMES)
 
 RENDER_SIZE = 640
 FIELD_OF_VIEW_DEG = 20.0
@@ -114,7 +109,7 @@ def choose_feature_vertices(neutral, faces, folder, given=None, neutral_path=Non
     if given is not None:
         ids, source = read_feature_file(given, len(neutral)), str(given)
     else:
-        found = feature_vertices_beside(folder, neutral)
+        found = feature_vertices_beside(folder, neutral, faces=faces)
         if found is None:
             where = folder if neutral_path is None else neutral_path
             return find_feature_vertices(neutral, faces, where), f"found on frontal renders of {where}"  # logs it
@@ -160,7 +155,7 @@ def read_feature_file(path, vertex_count):
     return ids
 
 
-def feature_vertices_beside(folder, neutral, face_area=None):
+def feature_vertices_beside(folder, neutral, candidates=None, faces=None):
     """The 48 feature vertices a folder of meshes lists: its ``feature_vertices.json``, else the 68 iBUG
     landmarks of its ``vertex_indices.json``; None when it has neither.
 
@@ -168,9 +163,12 @@ def feature_vertices_beside(folder, neutral, face_area=None):
     ----------
     folder : str or Path
     neutral : (n, 3) float64
-    face_area : (k,) int, optional
-        Vertices ``below_lower_lip`` may be chosen from (:func:`features_from_ibug68`); all by default (on the
-        ICT head, all vertices and ICT's face area give the same vertex).
+    candidates : (k,) int, optional
+        The face's vertices, which the points taken from the landmarks may be (:func:`features_from_ibug68`).
+        By default the connected parts of the mesh that hold a landmark (:func:`landmark_parts`; on the ICT
+        head its face, head, neck and sockets: the same 48 vertices as its face area), or all vertices without
+        ``faces``.
+    faces : (m, 3) int, optional
 
     Returns
     -------
@@ -184,8 +182,10 @@ def feature_vertices_beside(folder, neutral, face_area=None):
     if landmark_file.is_file():
         landmarks = read_ibug68_landmarks(landmark_file, len(neutral))
         if landmarks is not None:
-            face_area = np.arange(len(neutral)) if face_area is None else face_area
-            return features_from_ibug68(landmarks, neutral, face_area), landmark_file
+            if candidates is None:
+                candidates = np.arange(len(neutral)) if faces is None else landmark_parts(landmarks, faces,
+                                                                                         len(neutral))
+            return features_from_ibug68(landmarks, neutral, candidates), landmark_file
         log.info(f"{landmark_file}: no 68-entry idx_to_landmark_verts list, not used for the feature vertices")
     return None
 
@@ -203,26 +203,70 @@ def read_ibug68_landmarks(path, vertex_count):
     return check_vertex_ids(landmarks, vertex_count, path)
 
 
-def features_from_ibug68(landmarks, neutral, face_area):
-    """The 48 feature vertices from 68 iBUG landmark vertex ids (see :data:`IBUG68_OF_FEATURE`).
+def features_from_ibug68(landmarks, neutral, candidates):
+    """The 48 feature vertices from 68 iBUG landmark vertex ids, as the face landmark detector makes its points.
+
+    Each point is the candidate vertex nearest (in 3D) to the mean of the landmark vertices
+    :data:`talkmesh.tracking.landmarks.IBUG68_TO_POINTS` weighs it from, so a mesh's handle lies where tracking a
+    video puts the point (the jaw line from iBUG 1, 4, 6, 7, 8, 9, 10, 12, 15; an eye's top and bottom between two
+    lid landmarks; the nose tip 0.7 of 30 and 0.3 of 33; below the lower lip half way from 57 to 8). The ids are
+    distinct: where two points want one vertex, the nearer keeps it and the other takes its next nearest.
 
     Parameters
     ----------
     landmarks : (68,) int
+        Vertex ids of iBUG landmarks 0 to 67.
     neutral : (n, 3) float64
-    face_area : (k,) int
-        Candidates for ``below_lower_lip``: the nearest of them to the middle of landmarks 57 and 8.
+    candidates : (k,) int
+        The vertices the points may be: the face's (so not the eyeballs under the lids' middle points).
 
     Returns
     -------
     (48,) int64
+        In :data:`talkmesh.core.features.FEATURE_NAMES` order.
     """
-    landmarks = np.asarray(landmarks, dtype=np.int64)
-    ids = [landmarks[number] if number is not None else -1 for number in IBUG68_OF_FEATURE]
-    middle = 0.5 * (neutral[landmarks[57]] + neutral[landmarks[8]])
-    candidates = np.setdiff1d(face_area, ids)
-    ids[FEATURE_INDEX["below_lower_lip"]] = candidates[np.argmin(np.linalg.norm(neutral[candidates] - middle, axis=1))]
-    return check_vertex_ids(np.array(ids), len(neutral), "68-landmark feature vertices")
+    landmarks = check_vertex_ids(landmarks, len(neutral), "68-landmark vertex ids")
+    candidates = np.unique(np.asarray(candidates, dtype=np.int64))
+    targets = IBUG68_TO_POINTS @ neutral[landmarks]
+    chosen = nearest_distinct(neutral[candidates], targets)
+    if (chosen < 0).any():
+        raise InputError("68-landmark feature vertices", f"{len(candidates)} candidate vertices for 48 points",
+                         "give the face's vertices as candidates")
+    return candidates[chosen]
+
+
+def landmark_parts(landmarks, faces, vertex_count):
+    """The vertices of the mesh's connected parts that hold at least one of ``landmarks``. (k,) int64"""
+    part = connected_parts(vertex_count, np.asarray(faces, dtype=np.int64))
+    return np.flatnonzero(np.isin(part, part[np.asarray(landmarks, dtype=np.int64)]))
+
+
+def nearest_distinct(positions, targets):
+    """For each target the nearest position, all distinct: the target nearest to its position chooses first, and a
+    target whose nearest is taken gets its next nearest.
+
+    Parameters
+    ----------
+    positions : (k, 3) float64
+    targets : (p, 3) float64
+
+    Returns
+    -------
+    (p,) int64
+        Rows of ``positions``; -1 where there are fewer positions than targets.
+    """
+    neighbours = min(len(positions), len(targets))  # enough for a free one: at most p - 1 are taken before
+    distances, nearest = cKDTree(positions).query(targets, k=neighbours)
+    distances, nearest = distances.reshape(len(targets), -1), nearest.reshape(len(targets), -1)
+    chosen = np.full(len(targets), -1, dtype=np.int64)
+    taken = set()
+    for target in np.argsort(distances[:, 0], kind="stable"):
+        for option in nearest[target]:
+            if int(option) not in taken:
+                chosen[target] = option
+                taken.add(int(option))
+                break
+    return chosen
 
 
 # --- found on a render ---------------------------------------------------------------------------------------
@@ -372,19 +416,8 @@ class FrontalView:
             raise InputError(where, f"{', '.join(missing[:4])} fell off the mesh on its frontal render, where the "
                                     "face landmark detector put them", GIVE_THEM)
         visible = np.unique(skin_faces[np.unique(gbuffer.face_id[covered])])
-        tree = cKDTree(self.camera_vertices[visible])
-        distances, nearest = tree.query(surface, k=min(len(visible), 16))
-        ids = np.full(len(points), -1, dtype=np.int64)
-        taken = set()
-        # the point nearest to its vertex chooses first; a point whose vertex is taken gets its next nearest
-        for point in np.argsort(distances[:, 0]):
-            for option in nearest[point]:
-                vertex = int(visible[option])
-                if vertex not in taken:
-                    ids[point] = vertex
-                    taken.add(vertex)
-                    break
-        return ids
+        chosen = nearest_distinct(self.camera_vertices[visible], surface)
+        return np.where(chosen >= 0, visible[chosen], -1)
 
 
 def connected_parts(vertex_count, faces):

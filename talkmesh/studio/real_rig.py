@@ -41,11 +41,7 @@ from talkmesh.core.errors import InputError
 from talkmesh.core.features import FEATURE_NAMES
 from talkmesh.core.geometry import vertex_normals
 from talkmesh.meshik.examples import load_examples
-from talkmesh.meshik.feature_vertices import (
-    IBUG68_OF_FEATURE,  # noqa: F401  (tests and benchmarks import the iBUG-68 pair from here too)
-    feature_vertices_beside,
-    features_from_ibug68,  # noqa: F401
-)
+from talkmesh.meshik.feature_vertices import feature_vertices_beside
 from talkmesh.studio.layout import Identity, smoothstep
 from talkmesh.studio.rig import Rig, build_rig, fit_plane
 from talkmesh.studio.textures import TEXELS_PER_CM, cavity_texture, eye_texture, tongue_texture, value_noise
@@ -275,21 +271,21 @@ def read_feature_vertices(folder, neutral, face_area):
     """The 48 feature vertex ids of a blendshape folder, in :data:`talkmesh.core.features.FEATURE_NAMES` order.
 
     From ``feature_vertices.json`` (a list of 48 ids, or ``{"vertices": [...]}`` as the studio writes it) or
-    from the 68 iBUG landmarks of ``vertex_indices.json`` (``idx_to_landmark_verts``) by
-    :data:`talkmesh.meshik.feature_vertices.IBUG68_OF_FEATURE`.
+    from the 68 iBUG landmarks of ``vertex_indices.json`` (``idx_to_landmark_verts``) taken the face landmark
+    detector's way (:func:`talkmesh.meshik.feature_vertices.features_from_ibug68`).
 
     Parameters
     ----------
     folder : Path
     neutral : (n, 3) float64
     face_area : (k,) int
-        Vertices ``below_lower_lip`` may be chosen from.
+        The vertices the points taken from the landmarks may be.
 
     Returns
     -------
     (48,) int64
     """
-    found = feature_vertices_beside(folder, neutral, face_area)
+    found = feature_vertices_beside(folder, neutral, candidates=face_area)
     if found is None:
         raise InputError(folder, "has neither feature_vertices.json nor a vertex_indices.json with a 68-entry "
                                  "idx_to_landmark_verts list",
