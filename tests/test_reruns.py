@@ -109,7 +109,8 @@ def test_a_code_change_to_one_script_reruns_its_rule_and_what_follows_only(repo_
 def test_a_library_edit_reruns_the_rules_that_import_it_and_what_follows_only(repo_root, tiny_run, job_graph,
                                                                              tmp_path):
     """Each rule's params hold the digest of the talkmesh code its script runs: editing talkmesh/mmm/paste.py
-    (imported by the paste_face and track_speech scripts only) reruns those rules and what follows, nothing else."""
+    (imported by the paste_face and track_speech scripts only) reruns those rules and what follows, nothing else; a
+    comment alone reruns nothing."""
     copy = tmp_path / "repository"
     copy.mkdir()
     for name in ("Snakefile", "config.yaml"):
@@ -117,7 +118,9 @@ def test_a_library_edit_reruns_the_rules_that_import_it_and_what_follows_only(re
     for name in ("workflow", "talkmesh"):  # copytree keeps the times: no script is newer than its outputs
         shutil.copytree(repo_root / name, copy / name, ignore=shutil.ignore_patterns("__pycache__"))
     module = copy / "talkmesh/mmm/paste.py"
-    module.write_text(module.read_text() + "# an edit\n")
+    module.write_text(module.read_text() + "# a comment\n")
+    assert not planned_jobs(repo_root, tiny_run.parent, snakefile=copy / "Snakefile")  # no code changed
+    module.write_text(module.read_text() + "EDITED = True\n")
     planned = planned_jobs(repo_root, tiny_run.parent, snakefile=copy / "Snakefile")
     assert planned == downstream_jobs(job_graph, "paste_face,track_speech")
     assert planned["paste_face"] == planned["track_speech"] == len(HELD_OUT) and "synthesize_mouth" not in planned

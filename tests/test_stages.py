@@ -114,6 +114,8 @@ def test_the_library_digest_follows_imports_at_any_depth_and_nothing_else(tmp_pa
     before = library_digest(script, library)
     (library / "low" / "other.py").write_text("VALUE = 3\n")
     assert library_digest(script, library) == before
+    (library / "low" / "deep.py").write_text('"""What it holds."""\nVALUE = 1  # one\n')
+    assert library_digest(script, library) == before  # a docstring or a comment runs nothing
     (library / "low" / "deep.py").write_text("VALUE = 4\n")
     assert library_digest(script, library) != before
 

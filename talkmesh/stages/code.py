@@ -2,6 +2,7 @@
 so an edit of a talkmesh module reruns exactly the rules whose scripts import it (at any depth) and what follows.
 
 Found from the source alone (``ast``), importing nothing: cheap enough for the workflow to compute at parse time.
+The digest is of the code, not the text: comments, docstrings and layout do not count (:func:`code_of`).
 """
 import ast
 import hashlib
@@ -56,14 +57,40 @@ def library_files(script, library=LIBRARY):
 
 
 def library_digest(script, library=LIBRARY):
-    """A short hex digest of the contents of :func:`library_files` (their paths relative to ``library`` and
-    bytes), for a rule's ``params:``."""
+    """A short hex digest of the code of :func:`library_files` (their paths relative to ``library`` and
+    :func:`code_of`), for a rule's ``params:``."""
     digest = hashlib.sha256()
     root = Path(library).resolve()
     for path in library_files(script, library):
         digest.update(Path(path).relative_to(root).as_posix().encode() + b"\0")
-        digest.update(Path(path).read_bytes() + b"\0")
+        digest.update(_code_digest(Path(path).read_bytes()) + b"\0")
     return digest.hexdigest()[:16]
+
+
+def code_of(source):
+    """What a source file runs: its syntax tree without comments, layout or docstrings, as text.
+
+    An edit of a comment, a docstring or the line breaks reruns nothing; any other edit changes it.
+
+    Parameters
+    ----------
+    source : bytes or str
+        The file's contents.
+    """
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
+@lru_cache(maxsize=None)
+def _code_digest(source):
+    """sha256 of :func:`code_of` (each file parsed once per process and contents)."""
+    return hashlib.sha256(code_of(source).encode()).digest()
 
 
 @lru_cache(maxsize=None)
