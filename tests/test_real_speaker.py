@@ -89,3 +89,32 @@ def test_summary_weights_by_frames_and_keeps_the_worst_sentence():
     assert summary["speech_opening_correlation"] == pytest.approx(0.8)
     assert summary["speech_opening_correlation_worst"] == 0.5
     assert summary["x_lag_frames_max_abs"] == 2 and summary["frames"] == 40 and summary["sentences"] == 2
+
+
+def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video(tiny_run, tmp_path):
+    """The demo's held-out sentence stands in for a real one: it is an utterance and a drive video of one name."""
+    import json
+
+    from talkmesh.stages.metrics import metrics_real_sentence, metrics_real_speaker
+
+    run, name = tiny_run, "heldout01"
+    paths = {"video": run / f"demo/heldout/{name}/video.mp4", "speech_weights": run / f"speech/{name}/weights.npz",
+             "speech_labels": run / f"speech/{name}/frame_phones.tsv", "drive_weights": run / f"drive/{name}/weights.npz",
+             "drive_track": run / f"drive/{name}/track.npz", "examples": run / "meshik/examples.npz",
+             "corpus_weights": run / "corpus/weights.npz", "corpus_labels": run / "corpus/frame_phones.tsv",
+             "morphable": run / "mmm/morphable.npz", "mouth": run / f"speech/{name}/mouth.mkv",
+             "parameters": run / f"speech/{name}/mmm_parameters.npz", "stabilized": run / "corpus/stabilized.mkv",
+             "motion": run / "corpus/head_motion.npz", "info": run / "corpus/info.json",
+             "points": run / "demo/points.json", "analysis": sorted((run / "mmm/analysis").glob("*.npz"))}
+    out = tmp_path / name / "real_metrics.json"
+    out.parent.mkdir()
+    figures = metrics_real_sentence(paths, 30000 / 1001, out)
+    assert json.loads(out.read_text()) == figures
+    # the drive path follows the video it was solved from, the speech path the same sentence's audio
+    assert figures["drive_opening_correlation"] > 0.8
+    assert figures["speech_opening_correlation"] > 0.5
+    assert abs(figures["speech_opening_lag_frames"]) <= 3
+    assert figures["track_landmark_distance_percent_iod"] < 5  # two independent estimates of the same points
+    assert figures["synthesized_mouth_psnr_db"] > 20 and figures["synthesized_lip_landmark_error_percent"] < 10
+    summary = metrics_real_speaker([out], tmp_path / "real_speaker.json")
+    assert summary["sentences"] == 1 and summary["per_sentence"][name] == figures

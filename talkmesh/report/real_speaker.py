@@ -301,7 +301,7 @@ def nearest_frames(count, fps, times_s):
 
 
 def mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points, video_fps, reference_points,
-                        phones):
+                        phones, closure_thresholds=None):
     """The synthesized mouth of a test sentence against its real video, at the video's frames.
 
     Parameters
@@ -317,6 +317,8 @@ def mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points
         The corpus reference frame's points in crop pixels.
     phones : (S,) str
         The phone at each video frame.
+    closure_thresholds : dict, optional
+        :func:`talkmesh.report.mouth_metrics.measure_closure_thresholds` of the corpus.
 
     Returns
     -------
@@ -328,4 +330,4 @@ def mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points
     found = np.isfinite(real_points).all(axis=(1, 2))
     picked = nearest_frames(len(crops), speech_fps, frame_times_s(len(real_crops), video_fps))
     return sequence_metrics(model, crops[picked][found], np.asarray(alpha)[picked][found], real_crops[found],
-                            real_points[found], reference_points, np.asarray(phones)[found])
+                            real_points[found], reference_points, np.asarray(phones)[found], closure_thresholds)

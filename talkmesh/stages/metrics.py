@@ -38,3 +38,78 @@ def metrics_summary(clip_paths, meshik_path, track_path=None):
     if track_path is not None:
         write_json(track_path, metrics.summarize_clips(clips, metrics.track_figure_names(clips[0])))
     write_json(meshik_path, metrics.summarize_clips(clips, metrics.mesh_figure_names(clips[0])))
+
+
+def metrics_real_sentence(paths, speech_fps, out_path):
+    """Rule ``metrics_real_sentence``: one test sentence of a real speaker (an utterance with a drive video of the
+    same name) against the landmark detector on its video, as :mod:`talkmesh.report.real_speaker` measures it.
+
+    Parameters
+    ----------
+    paths : mapping of str to path
+        ``video`` (the sentence's real video), ``speech_weights``, ``speech_labels`` (its frame phones),
+        ``drive_weights``, ``drive_track``, ``examples``, ``corpus_weights``, ``corpus_labels``, and for the
+        synthesized mouth ``morphable``, ``mouth``, ``parameters``, ``stabilized``, ``motion``, ``info``,
+        ``points`` (the corpus's first-frame points), ``analysis`` (the corpus's MMM analysis chunks, for the
+        closed-lip thresholds learnt from the corpus).
+    speech_fps : float
+        Frame rate of the speech meshes and the synthesized mouth.
+
+    Returns
+    -------
+    dict
+        Flat figures: speech, drive and mean-viseme lip opening against the detector's, speech against drive,
+        tracking against the detector (% of the inter-ocular distance), the synthesized mouth against the real
+        one (``synthesized_`` and the figures of :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the
+        /p b m/ closures judged by the corpus's own closed-lip thresholds).
+    """
+    from talkmesh.io.records import read_npz
+    from talkmesh.io.textgrid import read_frame_labels
+    from talkmesh.io.video import VideoReader
+    from talkmesh.mmm import morphable
+    from talkmesh.report import real_speaker
+    from talkmesh.report.mouth_metrics import measure_closure_thresholds, to_analysis_pixels
+    from talkmesh.tracking.point_sets import load_points
+
+    video_fps = VideoReader(paths["video"]).fps
+    detected = real_speaker.video_landmarks(paths["video"])
+    examples = read_npz(paths["examples"], "prepare the example meshes again")
+    speech_phones = read_frame_labels(paths["speech_labels"])
+    figures = real_speaker.speech_against_video(
+        read_npz(paths["speech_weights"], "make the speech meshes again")["weights"], speech_fps, speech_phones,
+        detected, video_fps, examples["vertices"], examples["handles"], int(examples["reference"]),
+        read_npz(paths["corpus_weights"], "solve the corpus animation again")["weights"],
+        read_frame_labels(paths["corpus_labels"]),
+        read_npz(paths["drive_weights"], "solve the drive video again")["weights"])
+    figures.update(real_speaker.tracking_against_landmarks(
+        read_npz(paths["drive_track"], "track the drive video again")["points"], detected))
+    model = morphable.load_model(paths["morphable"])
+    motion = read_npz(paths["motion"], "estimate the head motion again")
+    info = json.loads(Path(paths["info"]).read_text(encoding="utf-8"))
+    box = np.asarray(motion["mouth_box"])
+    reference = to_analysis_pixels(load_points(paths["points"]), info["source_size"], info["analysis_size"])
+    template = next(iter(VideoReader(paths["stabilized"])))[2]
+    real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box,
+                                                              reference, detected)
+    crops = np.stack([frame for _, _, frame in VideoReader(paths["mouth"])])
+    alpha = model.split(read_npz(paths["parameters"], "synthesize this mouth again")["parameters"])[0]
+    phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
+                                                       real_speaker.frame_times_s(len(detected), video_fps))]
+    thresholds = measure_closure_thresholds(paths["morphable"], paths["analysis"], paths["corpus_labels"],
+                                            paths["info"], paths["points"], paths["motion"])
+    mouth = real_speaker.mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points, video_fps,
+                                             reference - box[:2], phones, thresholds)
+    figures.update({f"synthesized_{key}": value for key, value in mouth.items() if key != "frames"})
+    write_json(out_path, figures)
+    return figures
+
+
+def metrics_real_speaker(sentence_paths, out_path):
+    """Rule ``metrics_real_speaker``: the test sentences' figures (:func:`metrics_real_sentence`) summarized by
+    :func:`talkmesh.report.real_speaker.summarize`, with each sentence's own figures under ``per_sentence``."""
+    from talkmesh.report import real_speaker
+
+    per_sentence = {Path(path).parent.name: json.loads(Path(path).read_text()) for path in sentence_paths}
+    figures = real_speaker.summarize(per_sentence) | {"per_sentence": per_sentence}
+    write_json(out_path, figures)
+    return figures

@@ -1,5 +1,6 @@
 """Configuration checks, paths and small input functions shared by the stages."""
 
+import glob
 from pathlib import Path
 
 from talkmesh.core.settings import meshik_settings, validate_config
@@ -72,11 +73,13 @@ def corpus_transcripts(wildcards=None):
 
 
 def corpus_metric_files(wildcards=None):
-    """A real corpus's measures, where there is no truth: the rigid points' jitter, and the alignment against the
-    clips' own word timing when their transcripts are .align files."""
+    """A real corpus's measures, where there is no truth: the rigid points' jitter, the alignment against the
+    clips' own word timing when their transcripts are .align files, and the test sentences (utterances with a drive
+    video of the same name) against the speaker's own video."""
     if USING_DEMO:
         return []
-    return ["results/metrics/stabilize.json"] + (["results/metrics/align.json"] if CORPUS_KNOWN_TIMING else [])
+    return (["results/metrics/stabilize.json"] + (["results/metrics/align.json"] if CORPUS_KNOWN_TIMING else [])
+            + (["results/metrics/real_speaker.json"] if REAL_TEST_SENTENCES else []))
 SPEECH_FPS = 30000 / 1001
 SPEECH_FROM = config["meshik"]["speech_from"]  # where speech meshes come from: corpus_animation or face_video
 
@@ -135,11 +138,17 @@ EXAMPLES = config["meshes"]["examples"] or f"{DEMO}/rig"
 
 def example_inputs(wildcards=None):
     """The example meshes (a folder, glob or file list) and, when configured, the feature-vertex file;
-    the demo rig's folder holds its own feature_vertices.json."""
-    inputs = {"examples": EXAMPLES}
+    the demo rig's folder holds its own feature_vertices.json. A glob is expanded here, so that its files are the
+    rule's inputs (one that matches nothing stays as given, and the run stops naming it)."""
+    examples = EXAMPLES
+    if isinstance(examples, str) and any(character in examples for character in "*?["):
+        examples = sorted(glob.glob(examples)) or examples
+    inputs = {"examples": examples}
     if config["meshes"]["feature_vertices"]:
         inputs["feature_vertices"] = config["meshes"]["feature_vertices"]
     return inputs
+
+
 # the user's clicks; else the demo's; else found on a real corpus's first frame by the face detector (corpus_points)
 CORPUS_POINTS = config["tracking"]["points"] or (f"{DEMO}/points.json" if USING_DEMO else "results/corpus/points.json")
 

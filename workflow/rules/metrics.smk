@@ -154,3 +154,67 @@ rule metrics_speech_video_summary:
         mem_mb=200,
     script:
         "../scripts/metrics_speech_video_summary.py"
+
+
+# --- a real speaker: his test sentences against his own video (no truth) --------------------------------------
+
+REAL_TEST_SENTENCES = [] if USING_DEMO else sorted(set(UTTERANCES) & set(DRIVE))
+
+
+rule metrics_real_sentence:
+    """A real speaker's test sentence (an utterance with a drive video of the same name) against a landmark detector
+    on its video: speech, drive and mean-viseme lip opening, tracking, and the synthesized mouth against the real."""
+    input:
+        video=lambda wildcards: DRIVE[wildcards.utt]["video"],
+        speech_weights="results/speech/{utt}/weights.npz",
+        speech_labels="results/speech/{utt}/frame_phones.tsv",
+        drive_weights="results/drive/{utt}/weights.npz",
+        drive_track="results/drive/{utt}/track.npz",
+        examples="results/meshik/examples.npz",
+        corpus_weights="results/corpus/weights.npz",
+        corpus_labels="results/corpus/frame_phones.tsv",
+        morphable="results/mmm/morphable.npz",
+        mouth="results/speech/{utt}/mouth.mkv",
+        parameters="results/speech/{utt}/mmm_parameters.npz",
+        analysis=analysis_chunk_files(),
+        stabilized="results/corpus/stabilized.mkv",
+        motion="results/corpus/head_motion.npz",
+        info="results/corpus/info.json",
+        points=CORPUS_POINTS,
+    output:
+        "results/speech/{utt}/real_metrics.json",
+    params:
+        code=library_code("metrics_real_sentence.py"),
+        speech_fps=SPEECH_FPS,
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_real_sentence/{utt}.log",
+    benchmark:
+        "results/benchmarks/metrics_real_sentence/{utt}.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/metrics_real_sentence.py"
+
+
+rule metrics_real_speaker:
+    """A real speaker's test sentences summarized: frame-weighted means and the worst sentence."""
+    input:
+        expand("results/speech/{utt}/real_metrics.json", utt=REAL_TEST_SENTENCES),
+    output:
+        "results/metrics/real_speaker.json",
+    params:
+        code=library_code("metrics_real_speaker.py"),
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_real_speaker.log",
+    benchmark:
+        "results/benchmarks/metrics_real_speaker.tsv"
+    threads: 1
+    resources:
+        mem_mb=200,
+    script:
+        "../scripts/metrics_real_speaker.py"

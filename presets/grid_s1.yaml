@@ -1,0 +1,144 @@
+# A real speaker: GRID speaker s1 (Cooke, Barker, Cunningham, Shao 2006, CC BY 4.0), from the shared data.
+# Run from the repository's root, with the data at ../shared/data (see its README):
+#   snakemake --configfile presets/grid_s1.yaml --cores 2
+# Training: the 50 clips at positions 0, 5, 10, ... of the 250 sorted by name (150 s, 3,750 frames), each with
+# its .align word timing (the words to align, and a known alignment for results/metrics/align.json).
+# Test sentences: the 5 clips at positions 2, 52, 102, 152, 202, never in training: their audio and words as
+# utterances (the speech path), their video as drive videos of the same name (tracking and MeshIK on his real
+# face), and results/metrics/real_speaker.json measures the one against the other.
+# Example meshes: the ICT Face Model's neutral and 57 expressions (MIT licence), decimated to 3,200 vertices;
+# its feature vertices come from its iBUG-68 list (vertex_indices.json beside the neutral).
+
+corpus:
+  video:
+    - ../shared/data/video/grid_s1/video/bbaf3s.mpg
+    - ../shared/data/video/grid_s1/video/bbbm2p.mpg
+    - ../shared/data/video/grid_s1/video/bbir9a.mpg
+    - ../shared/data/video/grid_s1/video/bgaa9a.mpg
+    - ../shared/data/video/grid_s1/video/bgbh7a.mpg
+    - ../shared/data/video/grid_s1/video/bginzn.mpg
+    - ../shared/data/video/grid_s1/video/bgwu9a.mpg
+    - ../shared/data/video/grid_s1/video/brbm7s.mpg
+    - ../shared/data/video/grid_s1/video/briz7s.mpg
+    - ../shared/data/video/grid_s1/video/bwaa2p.mpg
+    - ../shared/data/video/grid_s1/video/bwbg9s.mpg
+    - ../shared/data/video/grid_s1/video/bwis9s.mpg
+    - ../shared/data/video/grid_s1/video/lbad7s.mpg
+    - ../shared/data/video/grid_s1/video/lbbk5s.mpg
+    - ../shared/data/video/grid_s1/video/lbiq2p.mpg
+    - ../shared/data/video/grid_s1/video/lbwy7s.mpg
+    - ../shared/data/video/grid_s1/video/lgbf9s.mpg
+    - ../shared/data/video/grid_s1/video/lgir9s.mpg
+    - ../shared/data/video/grid_s1/video/lgwtzn.mpg
+    - ../shared/data/video/grid_s1/video/lrbe9a.mpg
+    - ../shared/data/video/grid_s1/video/lrik5a.mpg
+    - ../shared/data/video/grid_s1/video/lrwszp.mpg
+    - ../shared/data/video/grid_s1/video/lwazzn.mpg
+    - ../shared/data/video/grid_s1/video/lwie7a.mpg
+    - ../shared/data/video/grid_s1/video/lwwmzn.mpg
+    - ../shared/data/video/grid_s1/video/pbav3s.mpg
+    - ../shared/data/video/grid_s1/video/pbib7s.mpg
+    - ../shared/data/video/grid_s1/video/pbwj3s.mpg
+    - ../shared/data/video/grid_s1/video/pgaq7s.mpg
+    - ../shared/data/video/grid_s1/video/pgby5s.mpg
+    - ../shared/data/video/grid_s1/video/pgwe7s.mpg
+    - ../shared/data/video/grid_s1/video/praj2p.mpg
+    - ../shared/data/video/grid_s1/video/prbp9s.mpg
+    - ../shared/data/video/grid_s1/video/priv5s.mpg
+    - ../shared/data/video/grid_s1/video/pwad3s.mpg
+    - ../shared/data/video/grid_s1/video/pwbk2p.mpg
+    - ../shared/data/video/grid_s1/video/pwip7s.mpg
+    - ../shared/data/video/grid_s1/video/pwwy3s.mpg
+    - ../shared/data/video/grid_s1/video/sbba9s.mpg
+    - ../shared/data/video/grid_s1/video/sbig5s.mpg
+    - ../shared/data/video/grid_s1/video/sbwo2p.mpg
+    - ../shared/data/video/grid_s1/video/sgav5s.mpg
+    - ../shared/data/video/grid_s1/video/sgib9s.mpg
+    - ../shared/data/video/grid_s1/video/sgwj5s.mpg
+    - ../shared/data/video/grid_s1/video/sran9s.mpg
+    - ../shared/data/video/grid_s1/video/srbu7s.mpg
+    - ../shared/data/video/grid_s1/video/srwb9s.mpg
+    - ../shared/data/video/grid_s1/video/swai2p.mpg
+    - ../shared/data/video/grid_s1/video/swbo9s.mpg
+    - ../shared/data/video/grid_s1/video/swiu5s.mpg
+  transcript: ../shared/data/video/grid_s1/align
+
+meshes:
+  examples:
+    - ../shared/data/meshes/ict-facekit/generic_neutral_mesh.obj
+    - ../shared/data/meshes/ict-facekit/expressions/PupilDilate_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/PupilDilate_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browDown_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browDown_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browInnerUp_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browInnerUp_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browOuterUp_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/browOuterUp_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekPuff_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekPuff_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekRaiser_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekRaiser_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekSquint_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/cheekSquint_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeBlink_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeBlink_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookDown_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookDown_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookIn_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookIn_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookOut_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookOut_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookUp_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeLookUp_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeSquint_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeSquint_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeWide_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/eyeWide_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/jawForward.obj
+    - ../shared/data/meshes/ict-facekit/expressions/jawLeft.obj
+    - ../shared/data/meshes/ict-facekit/expressions/jawOpen.obj
+    - ../shared/data/meshes/ict-facekit/expressions/jawRight.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthClose.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthDimple_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthDimple_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthFrown_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthFrown_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthFunnel.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthLeft.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthLowerDown_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthLowerDown_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthPress_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthPress_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthPucker.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthRight.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthRollLower.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthRollUpper.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthShrugLower.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthShrugUpper.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthSmile_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthSmile_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthStretch_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthStretch_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthUpperUp_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/mouthUpperUp_R.obj
+    - ../shared/data/meshes/ict-facekit/expressions/noseSneer_L.obj
+    - ../shared/data/meshes/ict-facekit/expressions/noseSneer_R.obj
+  reference: generic_neutral_mesh
+  simplify_to: 3200
+
+stabilize:
+  size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3
+
+utterances:
+  bbas2p: {audio: ../shared/data/video/grid_s1/video/bbas2p.mpg, transcript: "bin blue at s two please"}
+  bwbt7s: {audio: ../shared/data/video/grid_s1/video/bwbt7s.mpg, transcript: "bin white by t seven soon"}
+  lriyzn: {audio: ../shared/data/video/grid_s1/video/lriyzn.mpg, transcript: "lay red in y zero now"}
+  pgwr5s: {audio: ../shared/data/video/grid_s1/video/pgwr5s.mpg, transcript: "place green with r five soon"}
+  sgac3s: {audio: ../shared/data/video/grid_s1/video/sgac3s.mpg, transcript: "set green at c three soon"}
+
+drive:
+  bbas2p: {video: ../shared/data/video/grid_s1/video/bbas2p.mpg, points: null}
+  bwbt7s: {video: ../shared/data/video/grid_s1/video/bwbt7s.mpg, points: null}
+  lriyzn: {video: ../shared/data/video/grid_s1/video/lriyzn.mpg, points: null}
+  pgwr5s: {video: ../shared/data/video/grid_s1/video/pgwr5s.mpg, points: null}
+  sgac3s: {video: ../shared/data/video/grid_s1/video/sgac3s.mpg, points: null}
