@@ -239,7 +239,7 @@ def real_video_in_crop(video_path, template, face_mask, box, reference_points, v
 
     The video's head motion against its own first frame comes from the stabilize stage's estimator (its own head
     mask); its first frame is registered to the corpus's first stabilized frame by ECC on the corpus's head mask
-    outside the mouth box, started from the homography between the two frames' detected points.
+    outside the mouth box, started from the similarity between the two frames' detected head points (eyes, nose).
 
     Parameters
     ----------
@@ -269,6 +269,7 @@ def real_video_in_crop(video_path, template, face_mask, box, reference_points, v
     from talkmesh.io.video import VideoReader
     from talkmesh.mmm.morphable import to_float_image
     from talkmesh.report.mouth_metrics import _apply_inverse, register_first_frame, to_analysis_pixels
+    from talkmesh.tracking.point_sets import HEAD_POINTS
 
     size = (template.shape[1], template.shape[0])
     source = [frame for _, _, frame in VideoReader(video_path)]
@@ -278,8 +279,12 @@ def real_video_in_crop(video_path, template, face_mask, box, reference_points, v
                                             analysis_size=size, source=str(video_path))
     points = to_analysis_pixels(video_points, full, size)
     first = np.flatnonzero(np.isfinite(points).all(axis=(1, 2)))[0]
-    start, _ = cv2.findHomography(np.asarray(reference_points, np.float64),
-                                  stabilize_points(points[first], motion.homographies[first]), 0)
+    # the start is a similarity on the points that move with the head only: a homography through all 48 would
+    # take the detector's errors and the two expressions for perspective
+    head = list(HEAD_POINTS)
+    similarity, _ = cv2.estimateAffinePartial2D(np.asarray(reference_points, np.float64)[head],
+                                                stabilize_points(points[first], motion.homographies[first])[head])
+    start = np.vstack([similarity, [0.0, 0.0, 1.0]])
     mask = np.asarray(face_mask, bool).copy()
     x0, y0, x1, y1 = (int(v) for v in box)
     mask[y0:y1, x0:x1] = False
