@@ -68,16 +68,19 @@ def test_arkit_csvs_have_a_column_per_rig_shape_and_the_live_link_layout(tiny_ru
     assert max(rig_table["JawOpen"]) > 0.05  # speech opens the jaw
 
 
-def make_report(repo_root, tiny_run, report):
+@pytest.fixture(scope="module")
+def report(repo_root, tiny_run, tmp_path_factory):
+    """The tiny run's Snakemake report (a self-contained report.html), made once for the tests below."""
+    report = tmp_path_factory.mktemp("report") / "report.html"
     result = subprocess.run(["snakemake", "-s", str(repo_root / "Snakefile"), "--directory", str(tiny_run.parent),
                              "--configfile", str(repo_root / "tests/config/tiny.yaml"), "--report", str(report)],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
-    return report.read_text()
+    return report
 
 
-def test_report_collects_every_figure_and_table(repo_root, tiny_run, tmp_path):
-    page = make_report(repo_root, tiny_run, tmp_path / "report.html")
+def test_report_collects_every_figure_and_table(tiny_run, report):
+    page = report.read_text()
     figures = ["mmm/prototypes.png", "mmm/pca_spectra.png", "metrics.html", "benchmarks.png"]
     figures += [f"speech/{name}/{figure}" for name in HELD_OUT
                 for figure in ("alignment.png", "trajectory.png")]
@@ -90,13 +93,11 @@ def test_report_collects_every_figure_and_table(repo_root, tiny_run, tmp_path):
     assert "lip_vertex_error_percent" in table and "fit_error_max" in table and "point_error_mean_px" in table
 
 
-@pytest.mark.slow
-def test_report_opens_in_chromium_without_missing_images(repo_root, tiny_run, tmp_path):
+def test_report_opens_in_chromium_without_missing_images(repo_root, report, tmp_path):
     if not (shutil.which("node") and shutil.which("chromium") and (repo_root / "tools/node_modules/puppeteer-core").is_dir()):
         pytest.skip("needs node, Debian's chromium and tools/node_modules (npm install in tools/)")
-    make_report(repo_root, tiny_run, tmp_path / "report.html")
-    result = subprocess.run(["node", str(repo_root / "tools/report_check.js"), str(tmp_path / "report.html"),
-                             str(tmp_path / "shot")], capture_output=True, text=True, timeout=600)
+    result = subprocess.run(["node", str(repo_root / "tools/report_check.js"), str(report), str(tmp_path / "shot")],
+                            capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     # 2 figures per utterance, 2 of the MMM, 2 per clip, the measures and the speed figure
     viewed = 2 * len(HELD_OUT) + 2 + 2 * len(CLIPS) + 2

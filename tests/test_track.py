@@ -154,8 +154,8 @@ def test_track_video_takes_a_known_head_motion_and_refuses_one_of_another_length
     with pytest.raises(InputError, match=r"short_motion\.npz.*9 frames.*head motion again") as error:
         track_video(video, tmp_path / "again.npz", points_path=tmp_path / "points.json",
                     head_motion_path=tmp_path / "short_motion.npz")
-    assert not (tmp_path / "again.npz").exists()
     assert error.value.stale == str(tmp_path / "short_motion.npz")  # the workflow layer adds the rule to rerun
+    assert not (tmp_path / "again.npz").exists()
 
 
 def test_lost_tracks_name_the_video_and_frame_and_suggest_corrections(sequence):

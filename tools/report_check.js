@@ -7,8 +7,13 @@ const sleep = ms => new Promise(r => setTimeout(r, ms));
 (async () => {
   const [report, prefix] = process.argv.slice(2);
   const nodePath = require('path');
+  // a fresh profile, and nothing that reaches the network (no updates, sync or QUIC): CI has no network
+  const profile = require('fs').mkdtempSync(nodePath.join(require('os').tmpdir(), 'report-check-'));
   const browser = await puppeteer.launch({executablePath: process.env.CHROMIUM || '/usr/bin/chromium', headless: true,
-                                          args: ['--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage']});
+                                          userDataDir: profile,
+                                          args: ['--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage',
+                                                 '--disable-quic', '--no-first-run', '--disable-background-networking',
+                                                 '--disable-component-update', '--disable-sync']});
   const page = await browser.newPage();
   await page.setViewport({width: 1400, height: 1000});
   const errors = [];
@@ -60,5 +65,6 @@ const sleep = ms => new Promise(r => setTimeout(r, ms));
   await visit([]);
   console.log(`viewed ${viewed} results, ${broken} images failed to load, page errors: ${JSON.stringify(errors)}`);
   await browser.close();
+  require('fs').rmSync(profile, {recursive: true, force: true});
   process.exit(broken || errors.length || !viewed ? 1 : 0);
 })();
