@@ -72,6 +72,30 @@ def test_many_takes_keep_their_boundaries_and_each_is_aligned_on_its_own(clips, 
     assert all(stop <= counts[0] or start >= counts[0] for start, stop in ranges)
 
 
+def test_the_corpus_animation_is_tracked_take_by_take(clips, tiny_run, tmp_path):
+    """The first take from its points, the second from them carried over onto its first frame; the truth of the
+    held-out renders measures both."""
+    from talkmesh.tracking.clips import track_corpus
+
+    takes = resolve_takes(str(clips))
+    frames, info_path, _ = digitized(takes, tmp_path)
+    motion = tmp_path / "head_motion.npz"
+    stabilize_corpus(frames, info_path, motion, tmp_path / "stabilized.mkv", tmp_path / "mouth.mkv")
+    truths = [np.load(tiny_run / f"demo/truth/heldout/{name}.npz")["points"] for name in ("heldout01", "heldout02")]
+    points = tmp_path / "points.json"
+    points.write_text(json.dumps({"points": truths[0][0].tolist(), "image_size": [320, 240]}))  # the clicks
+    track_corpus(info_path, tmp_path / "track.npz", points, motion)
+    with np.load(tmp_path / "track.npz") as track:
+        tracked, homographies, starts = track["points"], track["homographies"], list(track["clip_starts"])
+    truth = np.concatenate(truths)
+    assert tracked.shape == truth.shape and homographies.shape == (len(truth), 3, 3) and starts == [0, len(truths[0])]
+    error = np.linalg.norm(tracked - truth, axis=-1).mean(axis=1)
+    second = error[len(truths[0]):]
+    print(f"take by take: point error {error[:len(truths[0])].mean():.2f} px (first take), {second.mean():.2f} px "
+          f"(second, carried over: {second[0]:.2f} px on its first frame)")
+    assert error.mean() < 1.0 and second[0] < 1.5
+
+
 def test_audio_a_little_shorter_than_its_video_is_padded_with_silence(clips, tmp_path, caplog):
     duration_s = VideoReader(clips / "b.mp4").frame_count / VideoReader(clips / "b.mp4").fps
     ffmpeg("-i", clips / "b.mp4", "-c:v", "copy", "-af", f"atrim=0:{duration_s - 0.022:.3f}", "-c:a", "aac",

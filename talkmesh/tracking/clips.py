@@ -57,6 +57,59 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
                          "fps": np.float64(reader.fps), "image_size": np.asarray(reader.size, np.int64)})
 
 
+def track_corpus(info_path, out_path, points_path, head_motion_path, corrections=None):
+    """Track the 48 points through the corpus from the points of its first frame: the corpus's own animation.
+
+    One video is tracked whole (:func:`track_video`, its head motion the stabilize stage's). A corpus of many takes
+    (``info.json`` lists ``clips``) is tracked take by take, so no track runs across a cut: the first take from the
+    given points, every other from them carried over onto its first frame by tracking from the corpus's first
+    frame (one camera: `carry_points_over`), as a drive video of the corpus's size is. Writes what
+    :func:`track_video` writes, the takes one after the other; ``corrections`` are keyed by corpus frame.
+
+    Parameters
+    ----------
+    info_path : str or Path
+        The digitized corpus's ``info.json``: ``source`` (the first take), and ``clips`` with ``source``,
+        ``start_frame``, ``frame_count`` for a corpus of many takes.
+    out_path, points_path, head_motion_path : str or Path
+        As for :func:`track_video`; the head motion covers the whole corpus.
+    corrections : dict of int to (48, 2), optional
+    """
+    from talkmesh.corpus.digitize import read_info
+
+    info = read_info(info_path)
+    if not info.get("clips"):
+        track_video(info["source"], out_path, points_path=points_path, corrections=corrections,
+                    head_motion_path=head_motion_path)
+        return
+    motion = read_npz(head_motion_path, "estimate the head motion again", keys=("homographies", "analysis_size"))
+    homographies, analysis_size = motion["homographies"], tuple(int(v) for v in motion["analysis_size"])
+    if len(homographies) != info["frame_count"]:
+        raise InputError(head_motion_path, f"holds {len(homographies)} frames, the corpus {info['frame_count']} "
+                                           f"({info_path})", "estimate the head motion again from this corpus",
+                         stale=head_motion_path)
+    reference_video = info["clips"][0]["source"]
+    size = VideoReader(reference_video).size
+    keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
+    parts = []
+    for number, clip in enumerate(info["clips"]):
+        video, start = clip["source"], clip["start_frame"]
+        if number == 0:
+            initial = load_points(points_path, image_size=size, video=video)
+        else:
+            initial = carry_points_over(reference_video, points_path, next(iter(VideoReader(video)))[2], video)
+        take_keys = {frame - start: points for frame, points in keys.items()
+                     if start <= frame < start + clip["frame_count"]}
+        parts.append(track_points(VideoReader(video), initial, corrections=take_keys or None, name=str(video)))
+    points = np.concatenate([part.points for part in parts])
+    homographies = scale_homographies(homographies, analysis_size, size)
+    write_npz(out_path, {"points": points, "stabilized_points": stabilize_points(points, homographies),
+                         "homographies": homographies, "flags": np.concatenate([part.flags for part in parts]),
+                         "fb_error_px": np.concatenate([part.fb_error_px for part in parts]),
+                         "fps": np.float64(info["fps"]), "image_size": np.asarray(size, np.int64),
+                         "clip_starts": np.array([clip["start_frame"] for clip in info["clips"]], np.int64)})
+
+
 def carry_points_over(reference_video, reference_points_path, frame, video_path):
     """The reference frame's 48 points moved onto ``frame`` by tracking from one to the other. (48, 2)"""
     if reference_video is None or reference_points_path is None:

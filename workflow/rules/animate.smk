@@ -127,15 +127,16 @@ rule meshik:
 
 rule track_corpus:
     """Track the 48 points through the corpus video from the user's clicks: the corpus's own animation, which
-    the speech meshes are learnt from (meshik.speech_from: corpus_animation)."""
+    the speech meshes are learnt from (meshik.speech_from: corpus_animation); a corpus of many takes take by take."""
     input:
-        video=CORPUS_VIDEO,
+        videos=corpus_videos,
+        info="results/corpus/info.json",
         points=CORPUS_POINTS,
         head_motion="results/corpus/head_motion.npz",
     output:
         "results/corpus/track.npz",
     params:
-        code=library_code("track.py"),
+        code=library_code("track_corpus.py"),
         corrections=config["tracking"]["corrections"].get("corpus", {}),
     conda:
         "../envs/talkmesh.yaml"
@@ -147,7 +148,7 @@ rule track_corpus:
     resources:
         mem_mb=1500,
     script:
-        "../scripts/track.py"
+        "../scripts/track_corpus.py"
 
 
 rule meshik_corpus:

@@ -1,4 +1,4 @@
-"""Snakemake adapter for the track_drive and track_corpus rules."""
+"""Snakemake adapter for the track_drive rule."""
 from talkmesh.stages import job
 from talkmesh.tracking.clips import track_video
 
