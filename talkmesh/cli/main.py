@@ -46,7 +46,7 @@ def build_parser():
                                   formatter_class=argparse.RawDescriptionHelpFormatter,
                                   usage="talkmesh animate [-h] [--transcript TEXT_OR_FILE] [--format FORMATS] "
                                         "[-o OUT] MODEL (AUDIO | --batch LINES.tsv)")
-    animate.add_argument("model", metavar="MODEL", help="a finished run's results/ folder")
+    animate.add_argument("model", metavar="MODEL", help="a finished run's results/ folder (or the run's folder)")
     animate.add_argument("audio", metavar="AUDIO", nargs="?", help="the speech to animate")
     animate.add_argument("-t", "--transcript", metavar="TEXT_OR_FILE",
                          help="the words spoken: the text, a UTF-8 text file, or a Praat TextGrid to use as the "

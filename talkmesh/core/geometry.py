@@ -1,7 +1,6 @@
 """Geometry shared by the stages: vertex normals of a triangle mesh.
 """
 import numpy as np
-from numba import njit
 
 from talkmesh.core.errors import InputError
 
@@ -20,26 +19,20 @@ def vertex_normals(vertices, faces):
         Unit normals; zero for vertices in no triangle of non-zero area.
     """
     vertices = _as_array(vertices, np.float64, 3, "vertices")
-    return _vertex_normals_kernel(vertices, _as_faces(faces, len(vertices)))
-
-
-@njit(cache=True)
-def _vertex_normals_kernel(vertices, faces):
-    normals = np.zeros_like(vertices)
-    for t in range(faces.shape[0]):
-        i0, i1, i2 = faces[t, 0], faces[t, 1], faces[t, 2]
-        ax, ay, az = vertices[i1, 0] - vertices[i0, 0], vertices[i1, 1] - vertices[i0, 1], vertices[i1, 2] - vertices[i0, 2]
-        bx, by, bz = vertices[i2, 0] - vertices[i0, 0], vertices[i2, 1] - vertices[i0, 1], vertices[i2, 2] - vertices[i0, 2]
-        # The cross product's length is twice the triangle area, which gives the area weighting for free.
-        nx, ny, nz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-        for vertex in (i0, i1, i2):
-            normals[vertex, 0] += nx
-            normals[vertex, 1] += ny
-            normals[vertex, 2] += nz
-    for vertex in range(normals.shape[0]):
-        length = np.sqrt(normals[vertex, 0] ** 2 + normals[vertex, 1] ** 2 + normals[vertex, 2] ** 2)
-        if length > 0.0:
-            normals[vertex] /= length
+    faces = _as_faces(faces, len(vertices))
+    first, second, third = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    a, b = second - first, third - first
+    # The cross product's length is twice the triangle area, which gives the area weighting for free.
+    cross = np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                             a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
+    # Summed corner by corner in triangle order (bincount adds in input order), as a loop over the triangles would:
+    # the same normals to the bit as the numba kernel this replaced, without numba's 0.4 s import.
+    corners = faces.ravel()
+    normals = np.column_stack([np.bincount(corners, weights=np.repeat(cross[:, axis], 3), minlength=len(vertices))
+                               for axis in range(3)])
+    length = np.sqrt(normals[:, 0] ** 2 + normals[:, 1] ** 2 + normals[:, 2] ** 2)
+    covered = length > 0.0
+    normals[covered] /= length[covered, None]
     return normals
 
 

@@ -45,6 +45,11 @@ boundary between frames ``t - 1`` and ``t`` lies midway between their window cen
 BEAM = 1e-80
 """Beam width of both passes; the defaults (1e-48) lose the grammar's final state on long sentences."""
 
+RECOGNIZER = {"fwdflat": False, "maxhmmpf": 2000}
+"""Recognizer settings beyond pocketsphinx's defaults: no second (flat-lexicon) pass, at most 2000 HMMs searched
+per frame. On the 14 clips of TALKMESH_DATA/speech (139 words) they take 2.3 times less CPU time (5.9 s, not
+13.8 s; the 11.7 s LibriSpeech clip 1.3 s, not 2.8 s) at a word error rate of 0.25 (the defaults: 0.29)."""
+
 PHONES = frozenset(
     "AA AE AH AO AW AY B CH D DH EH ER EY F G HH IH IY JH K L M N NG OW OY P R S SH T TH UH UW V W Y Z ZH".split())
 """The ARPAbet phones of the acoustic model (silence aside), without stress digits."""
@@ -299,7 +304,7 @@ def _decoder(kind):
             decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR", lm=None, bestpath=False,
                               beam=BEAM, wbeam=BEAM, pbeam=BEAM)
         else:
-            decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR")
+            decoder = Decoder(samprate=SAMPLE_RATE, loglevel="ERROR", **RECOGNIZER)
         _DECODERS[kind] = decoder
     else:
         _DECODERS[kind].reinit_feat()

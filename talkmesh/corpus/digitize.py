@@ -15,8 +15,8 @@ from talkmesh.core.progress import Progress
 from talkmesh.corpus import face_regions, flow, stabilize
 from talkmesh.io import exr
 from talkmesh.io.audio import extract_audio
-from talkmesh.io.records import write_json, write_npz, write_text
-from talkmesh.io.textgrid import frame_labels, read_frame_labels, write_textgrid  # noqa: F401 (read here too)
+from talkmesh.io.records import write_json, write_npz
+from talkmesh.io.textgrid import read_frame_labels  # noqa: F401 (read here too)
 from talkmesh.io.video import VideoReader, VideoWriter
 
 MIN_FRAMES = 2
@@ -59,24 +59,9 @@ def read_info(info_path):
         return json.load(stream)
 
 
-def label_frames(alignment, fps, frame_count, textgrid_path, labels_path, labels=None, clips=None):
-    """Write an alignment as a TextGrid and as one phone per video frame (TSV: frame, time_s, phone).
-
-    ``labels`` (T,) gives the frame phones when they were found clip by clip; ``clips`` (T,) names each frame's
-    clip, written as a fourth column ``clip`` (a corpus of many takes; see `read_clip_starts`).
-    """
-    labels = frame_labels(alignment, fps, frame_count) if labels is None else list(labels)
-    write_textgrid(textgrid_path, alignment)
-    if clips is None:
-        rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / fps:.6f}\t{label}" for i, label in enumerate(labels)]
-    else:
-        rows = ["frame\ttime_s\tphone\tclip"] + [f"{i}\t{i / fps:.6f}\t{label}\t{clip}"
-                                                 for i, (label, clip) in enumerate(zip(labels, clips))]
-    write_text(labels_path, "\n".join(rows) + "\n")
-
-
 def read_clip_starts(labels_path):
-    """First frame of each take in :func:`label_frames`'s TSV: ``[0]`` without a clip column. (k,) int64"""
+    """First frame of each take in the frame-phone TSV (:func:`talkmesh.io.textgrid.label_frames`): ``[0]`` without
+    a clip column. (k,) int64"""
     with open(labels_path, encoding="utf-8") as stream:
         if "clip" not in next(stream).rstrip("\n").split("\t"):
             return np.zeros(1, np.int64)

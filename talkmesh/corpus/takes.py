@@ -29,18 +29,17 @@ import tempfile
 from fractions import Fraction
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.progress import Progress, log
 from talkmesh.corpus import align as aligner
-from talkmesh.corpus.digitize import MIN_FRAMES, digitize, label_frames, read_info
-from talkmesh.corpus.face_regions import detect_face
 from talkmesh.io.audio import read_audio, write_wav
 from talkmesh.io.records import write_json
-from talkmesh.io.textgrid import Alignment, frame_labels, read_align
-from talkmesh.io.video import VideoReader, VideoWriter
+from talkmesh.io.textgrid import Alignment, frame_labels, label_frames, read_align
+
+# OpenCV, the video reader and digitize (numba through stabilize) are imported where a clip is read: the workflow
+# imports this module at parse time for resolve_takes, and they would add 0.35 s to every Snakemake start
 
 VIDEO_SUFFIXES = (".mp4", ".mkv", ".mpg", ".mpeg", ".avi", ".mov", ".webm", ".m4v")
 """Files a folder or glob of clips is made of (other files beside them, such as transcripts, are not clips)."""
@@ -214,6 +213,11 @@ def digitize_takes(takes, frames_path, info_path, audio_path, analysis_size):
     analysis_size : (int, int)
         (width, height).
     """
+    import cv2
+
+    from talkmesh.corpus.digitize import digitize
+    from talkmesh.io.video import VideoWriter
+
     takes = [take if isinstance(take, Take) else Take(**take) for take in takes]
     if len(takes) == 1:
         digitize(takes[0].video, frames_path, info_path, audio_path, analysis_size)
@@ -246,6 +250,12 @@ def _check_takes(takes, analysis_size):
 
     Returns ``[(take, reader)]`` of the clips kept and ``[{name, source, reason}]`` of those skipped.
     """
+    import cv2
+
+    from talkmesh.corpus.digitize import MIN_FRAMES
+    from talkmesh.corpus.face_regions import detect_face
+    from talkmesh.io.video import VideoReader
+
     readers, skipped = [], []
     for take in takes:
         reader = VideoReader(take.video)
@@ -301,7 +311,7 @@ def align_takes(audio_path, takes, info_path, textgrid_path, labels_path):
     """Force-align the corpus: one video as a whole, many clip by clip (no alignment spans two takes).
 
     Writes the corpus's TextGrid (the clips' alignments one after the other) and its frame phones
-    (`talkmesh.corpus.digitize.label_frames`; with many clips, each frame's clip in a fourth column).
+    (`talkmesh.io.textgrid.label_frames`; with many clips, each frame's clip in a fourth column).
 
     Parameters
     ----------
@@ -318,6 +328,8 @@ def align_takes(audio_path, takes, info_path, textgrid_path, labels_path):
         A clip whose words cannot be aligned to its speech, or whose known timing does not fit it: the message
         names the clip and its transcript.
     """
+    from talkmesh.corpus.digitize import read_info
+
     takes = {take.name: take for take in (take if isinstance(take, Take) else Take(**take) for take in takes)}
     info = read_info(info_path)
     fps = info["fps"]

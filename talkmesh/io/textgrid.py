@@ -21,6 +21,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
+from talkmesh.io.records import write_text
 
 SILENCE = "SIL"
 """The label :func:`frame_labels` gives to frames where no phone is spoken."""
@@ -117,9 +118,26 @@ def utterance_frame_count(duration_s, fps):
     return int(duration_s * fps - 1e-9) + 1
 
 
+def label_frames(alignment, fps, frame_count, textgrid_path, labels_path, labels=None, clips=None):
+    """Write an alignment as a TextGrid and as one phone per video frame (TSV: frame, time_s, phone).
+
+    ``labels`` (T,) gives the frame phones when they were found clip by clip; ``clips`` (T,) names each frame's
+    clip, written as a fourth column ``clip`` (a corpus of many takes; see
+    `talkmesh.corpus.digitize.read_clip_starts`).
+    """
+    labels = frame_labels(alignment, fps, frame_count) if labels is None else list(labels)
+    write_textgrid(textgrid_path, alignment)
+    if clips is None:
+        rows = ["frame\ttime_s\tphone"] + [f"{i}\t{i / fps:.6f}\t{label}" for i, label in enumerate(labels)]
+    else:
+        rows = ["frame\ttime_s\tphone\tclip"] + [f"{i}\t{i / fps:.6f}\t{label}\t{clip}"
+                                                 for i, (label, clip) in enumerate(zip(labels, clips))]
+    write_text(labels_path, "\n".join(rows) + "\n")
+
+
 def read_frame_labels(labels_path):
     """Phones per frame from the frame-phone TSV (``frame  time_s  phone ...``, one row per video frame, a header
-    first) that :func:`talkmesh.corpus.digitize.label_frames` writes beside the TextGrid. (T,) array of str."""
+    first) that :func:`label_frames` writes beside the TextGrid. (T,) array of str."""
     with open(labels_path, encoding="utf-8") as stream:
         next(stream)
         return np.array([line.rstrip("\n").split("\t")[2] for line in stream])

@@ -18,31 +18,37 @@ def imported_names(path):
     ``from a.b import c`` gives both ``a.b`` and ``a.b.c`` (``c`` may be a module or a name in ``a.b``); a
     relative import is resolved against the module's own package, whose dotted name is ``package``.
     """
-    tree = ast.parse(Path(path).read_text(encoding="utf-8"), filename=str(path))
     names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            names |= {alias.name for alias in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                package = _module_name(path).split(".")
-                package = package[:len(package) - node.level + (1 if Path(path).name == "__init__.py" else 0)]
-                base = ".".join(part for part in (*package, base) if part)
-            names.add(base)
-            names |= {f"{base}.{alias.name}" for alias in node.names}
+    for module, level, aliases in _summary(Path(path).read_bytes())[0]:
+        if module is None:  # import a, b
+            names |= set(aliases)
+            continue
+        base = module
+        if level:
+            package = _module_name(path).split(".")
+            package = package[:len(package) - level + (1 if Path(path).name == "__init__.py" else 0)]
+            base = ".".join(part for part in (*package, base) if part)
+        names.add(base)
+        names |= {f"{base}.{alias}" for alias in aliases}
     return names
 
 
 def module_file(name, library=LIBRARY):
     """The source file of the talkmesh module ``name`` (``talkmesh.corpus.flow``) under ``library``, or None."""
+    found = _module_file(name, str(library))
+    return None if found is None else Path(found)
+
+
+@lru_cache(maxsize=None)
+def _module_file(name, library):
+    """:func:`module_file`, looked up once per process (the closures of 40 scripts ask for the same names)."""
     parts = name.split(".")
     if parts[0] != "talkmesh":
         return None
     folder = Path(library).joinpath(*parts[1:])
     for candidate in (folder / "__init__.py", folder.with_suffix(".py")):
         if candidate.is_file():
-            return candidate
+            return str(candidate)
     return None
 
 
@@ -77,20 +83,36 @@ def code_of(source):
     source : bytes or str
         The file's contents.
     """
-    tree = ast.parse(source)
+    return _code_and_imports(ast.parse(source))[0]
+
+
+def _code_and_imports(tree):
+    """:func:`code_of` the parsed ``tree`` (its docstrings dropped in place), and its import statements as
+    ``(module or None, level, names)``, in one walk."""
+    imports = []
     for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imports.append((None, 0, tuple(alias.name for alias in node.names)))
+        elif isinstance(node, ast.ImportFrom):
+            imports.append((node.module or "", node.level, tuple(alias.name for alias in node.names)))
         body = getattr(node, "body", None)
         if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
                 and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
                 and isinstance(body[0].value.value, str)):
             node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree)
+    return ast.dump(tree), tuple(imports)
 
 
 @lru_cache(maxsize=None)
+def _summary(source):
+    """A file's imports (:func:`_code_and_imports`) and the sha256 of :func:`code_of`: each file parsed once per
+    process and contents, for both."""
+    code, imports = _code_and_imports(ast.parse(source))
+    return imports, hashlib.sha256(code.encode()).digest()
+
+
 def _code_digest(source):
-    """sha256 of :func:`code_of` (each file parsed once per process and contents)."""
-    return hashlib.sha256(code_of(source).encode()).digest()
+    return _summary(source)[1]
 
 
 @lru_cache(maxsize=None)
@@ -100,10 +122,10 @@ def _closure(path, library):
         for name in _imported_names(frontier.pop()):
             parts = name.split(".")
             for depth in range(1, len(parts) + 1):  # the packages on the way run their __init__.py
-                found = module_file(".".join(parts[:depth]), library)
-                if found is not None and str(found) not in seen:
-                    seen.add(str(found))
-                    frontier.append(str(found))
+                found = _module_file(".".join(parts[:depth]), library)
+                if found is not None and found not in seen:
+                    seen.add(found)
+                    frontier.append(found)
     return frozenset(seen)
 
 

@@ -1,9 +1,8 @@
-"""Snakemake adapter for the align_corpus and align_utterance rules."""
+"""Snakemake adapter for the align_utterance rule (the corpus's is align_corpus)."""
 from pathlib import Path
 
 from talkmesh.corpus.align import align
-from talkmesh.corpus.digitize import label_frames, read_info
-from talkmesh.io.textgrid import utterance_frame_count
+from talkmesh.io.textgrid import label_frames, utterance_frame_count
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
@@ -12,10 +11,6 @@ with job(snakemake.log[0]):
     textgrid = next((path for path in files if path.suffix == ".TextGrid"), None)
     transcript = next((path for path in files if path.suffix != ".TextGrid"), None) or snakemake.params.get("text")
     alignment = align(snakemake.input.audio, transcript=transcript, textgrid=textgrid)
-    if "info" in snakemake.input.keys():
-        info = read_info(snakemake.input.info)
-        fps, frame_count = info["fps"], info["frame_count"]
-    else:  # an utterance: one label per frame of the meshes to come, the first at time 0
-        fps = snakemake.params.fps
-        frame_count = utterance_frame_count(alignment.duration_s, fps)
-    label_frames(alignment, fps, frame_count, snakemake.output.textgrid, snakemake.output.labels)
+    fps = snakemake.params.fps  # one label per frame of the meshes to come, the first at time 0
+    label_frames(alignment, fps, utterance_frame_count(alignment.duration_s, fps), snakemake.output.textgrid,
+                 snakemake.output.labels)
