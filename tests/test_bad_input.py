@@ -458,6 +458,17 @@ def test_fuzzed_ply_files_are_read_or_refused_with_input_error(seed_files, tmp_p
     reads_or_refuses(read_ply, data.draw(mutations(base)), tmp_path, "fuzz.ply", check_mesh)
 
 
+@pytest.mark.parametrize("line", [b"property", b"format", b"property list uchar"])
+def test_a_ply_header_line_cut_short_is_refused_with_input_error(tmp_path, line):
+    """Found by the fuzz test above: a header keyword with nothing after it was an IndexError."""
+    from talkmesh.io.ply import read_ply
+
+    path = tmp_path / "short.ply"
+    path.write_bytes(b"ply\nformat ascii 1.0\nelement vertex 1\n" + line + b"\nend_header\n0 0 0\n")
+    with pytest.raises(InputError, match="short.ply.*re-export the mesh"):
+        read_ply(path)
+
+
 OBJ_LINES = st.one_of(
     st.builds(lambda values: "v " + " ".join(values),
               st.lists(st.sampled_from(["0", "1.5", "-2e3", "nan", "inf", "1e400", "x", ""]), min_size=0, max_size=5)),

@@ -76,12 +76,12 @@ def _parse_header(path, stream):
             continue
         if words[0] == "end_header":
             return fmt, elements
-        if words[0] == "format":
+        if words[0] == "format" and len(words) >= 2:
             fmt = words[1]
         elif words[0] == "element" and len(words) == 3 and re.fullmatch(r"\d+", words[2]):
             elements.append({"name": words[1], "count": int(words[2]), "properties": []})
         elif words[0] == "property" and elements:
-            if words[1] == "list" and len(words) == 5:
+            if len(words) == 5 and words[1] == "list":
                 if words[2] not in _PLY_TYPES or words[3] not in _PLY_TYPES:
                     raise InputError(path, f"unknown PLY list type in '{line.strip().decode()}'", "re-export the mesh")
                 elements[-1]["properties"].append((words[4], "list", words[2], words[3]))
