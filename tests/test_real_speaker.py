@@ -104,6 +104,8 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
              "corpus_weights": run / "corpus/weights.npz", "corpus_labels": run / "corpus/frame_phones.tsv",
              "morphable": run / "mmm/morphable.npz", "mouth": run / f"speech/{name}/mouth.mkv",
              "parameters": run / f"speech/{name}/mmm_parameters.npz", "stabilized": run / "corpus/stabilized.mkv",
+             "baseline_mouth": run / f"speech/{name}/mouth_viseme_lookup.mkv",
+             "baseline_parameters": run / f"speech/{name}/mmm_parameters_viseme_lookup.npz",
              "motion": run / "corpus/head_motion.npz", "info": run / "corpus/info.json",
              "points": run / "demo/points.json", "analysis": sorted((run / "mmm/analysis").glob("*.npz"))}
     out = tmp_path / name / "real_metrics.json"
@@ -117,5 +119,6 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
     # two independent estimates of the same points (the detector on the synthetic face at 320x240: 5.6%)
     assert figures["track_landmark_distance_percent_iod"] < 8
     assert figures["synthesized_mouth_psnr_db"] > 20 and figures["synthesized_lip_landmark_error_percent"] < 10
+    assert figures["viseme_lookup_mouth_psnr_db"] < figures["synthesized_mouth_psnr_db"]  # the baseline, beside it
     summary = metrics_real_speaker([out], tmp_path / "real_speaker.json")
     assert summary["sentences"] == 1 and summary["per_sentence"][name] == figures

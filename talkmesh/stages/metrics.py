@@ -49,7 +49,8 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     paths : mapping of str to path
         ``video`` (the sentence's real video), ``speech_weights``, ``speech_labels`` (its frame phones),
         ``drive_weights``, ``drive_track``, ``examples``, ``corpus_weights``, ``corpus_labels``, and for the
-        synthesized mouth ``morphable``, ``mouth``, ``parameters``, ``stabilized``, ``motion``, ``info``,
+        synthesized mouth ``morphable``, ``mouth``, ``parameters`` (and the viseme-lookup baseline's ``baseline_mouth``,
+        ``baseline_parameters``), ``stabilized``, ``motion``, ``info``,
         ``points`` (the corpus's first-frame points), ``analysis`` (the corpus's MMM analysis chunks, for the
         closed-lip thresholds learnt from the corpus).
     speech_fps : float
@@ -60,7 +61,7 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     dict
         Flat figures: speech, drive and mean-viseme lip opening against the detector's, speech against drive,
         tracking against the detector (% of the inter-ocular distance), the synthesized mouth against the real
-        one (``synthesized_`` and the figures of :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the
+        one and the viseme-lookup baseline's (``synthesized_``, ``viseme_lookup_`` and the figures of :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the
         /p b m/ closures judged by the corpus's own closed-lip thresholds).
     """
     from talkmesh.io.records import read_npz
@@ -91,15 +92,18 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     template = next(iter(VideoReader(paths["stabilized"])))[2]
     real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box,
                                                               reference, detected)
-    crops = np.stack([frame for _, _, frame in VideoReader(paths["mouth"])])
-    alpha = model.split(read_npz(paths["parameters"], "synthesize this mouth again")["parameters"])[0]
     phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
                                                        real_speaker.frame_times_s(len(detected), video_fps))]
     thresholds = measure_closure_thresholds(paths["morphable"], paths["analysis"], paths["corpus_labels"],
                                             paths["info"], paths["points"], paths["motion"])
-    mouth = real_speaker.mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points, video_fps,
-                                             reference - box[:2], phones, thresholds)
-    figures.update({f"synthesized_{key}": value for key, value in mouth.items() if key != "frames"})
+    for name, (mouth_path, parameters_path) in (("synthesized", (paths["mouth"], paths["parameters"])),
+                                                ("viseme_lookup", (paths["baseline_mouth"],
+                                                                   paths["baseline_parameters"]))):
+        crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
+        alpha = model.split(read_npz(parameters_path, "synthesize this mouth again")["parameters"])[0]
+        mouth = real_speaker.mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points,
+                                                 video_fps, reference - box[:2], phones, thresholds)
+        figures.update({f"{name}_{key}": value for key, value in mouth.items() if key != "frames"})
     write_json(out_path, figures)
     return figures
 

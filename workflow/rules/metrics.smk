@@ -163,7 +163,8 @@ REAL_TEST_SENTENCES = [] if USING_DEMO else sorted(set(UTTERANCES) & set(DRIVE))
 
 rule metrics_real_sentence:
     """A real speaker's test sentence (an utterance with a drive video of the same name) against a landmark detector
-    on its video: speech, drive and mean-viseme lip opening, tracking, and the synthesized mouth against the real."""
+    on its video: speech, drive and mean-viseme lip opening, tracking, and the synthesized mouth (and the
+    viseme-lookup baseline's) against the real."""
     input:
         video=lambda wildcards: DRIVE[wildcards.utt]["video"],
         speech_weights="results/speech/{utt}/weights.npz",
@@ -176,6 +177,8 @@ rule metrics_real_sentence:
         morphable="results/mmm/morphable.npz",
         mouth="results/speech/{utt}/mouth.mkv",
         parameters="results/speech/{utt}/mmm_parameters.npz",
+        baseline_mouth="results/speech/{utt}/mouth_viseme_lookup.mkv",
+        baseline_parameters="results/speech/{utt}/mmm_parameters_viseme_lookup.npz",
         analysis=analysis_chunk_files(),
         stabilized="results/corpus/stabilized.mkv",
         motion="results/corpus/head_motion.npz",
