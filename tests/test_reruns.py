@@ -98,7 +98,8 @@ def test_a_code_change_to_one_script_reruns_its_rule_and_what_follows_only(repo_
     workflow.mkdir()
     for name in ("Snakefile", "config.yaml"):
         shutil.copy2(repo_root / name, workflow / name)  # copy2 keeps the times: only the edited file is newer
-    shutil.copytree(repo_root / "workflow", workflow / "workflow")
+    for name in ("workflow", "talkmesh"):  # the library too: each rule's params hold a digest of its code there
+        shutil.copytree(repo_root / name, workflow / name, ignore=shutil.ignore_patterns("__pycache__"))
     script = workflow / "workflow/scripts/paste_face.py"
     script.write_text(script.read_text() + "# an edit\n")
     planned = planned_jobs(repo_root, tiny_run.parent, snakefile=workflow / "Snakefile")

@@ -122,7 +122,7 @@ def test_frames_of_another_size_or_none_are_input_errors_that_write_nothing(tmp_
     frames, truth = moving_face(3)
     points, info = clicks_file(tmp_path, truth[0]), info_file(tmp_path)
     big = [cv2.resize(frame, SOURCE) for frame in frames]
-    with pytest.raises(InputError, match=r"has 320x240, the corpus analysis size is 160x120.*paste_face"):
+    with pytest.raises(InputError, match=r"has 320x240, the corpus analysis size is 160x120.*synthesize the mouth again"):
         track_synthesized(big, tmp_path / "track.npz", points, info, fps=FPS)
     with pytest.raises(InputError, match="has no frames"):
         track_synthesized([], tmp_path / "track.npz", points, info, fps=FPS)

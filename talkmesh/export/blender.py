@@ -22,7 +22,7 @@ from talkmesh.io.atomic import atomic_path
 log = logging.getLogger("talkmesh")
 
 SCENE_SCRIPT = Path(__file__).with_name("blender_scene.py")
-DEFAULT_PYTHON = Path(__file__).resolve().parents[1] / "tools" / "blender" / "venv" / "bin" / "python"
+DEFAULT_PYTHON = Path(__file__).resolve().parents[2] / "tools" / "blender" / "venv" / "bin" / "python"
 INSTALL_HINT = "run `bash tools/blender/install.sh` (Blender 4.5 in its own environment) or set export.blender_python"
 
 
