@@ -164,8 +164,10 @@ def test_the_workflow_s_glb_and_arkit_curves_are_the_example_weights_not_a_fit(t
     with np.load(tiny_run / "meshik/examples.npz") as examples:
         reference = int(examples["reference"])
     with np.load(folder / "weights.npz") as synthesized, np.load(folder / "blendshape_weights.npz") as exported:
-        np.testing.assert_array_equal(exported["weights"], np.delete(synthesized["weights"], reference, axis=1))
-        assert exported["fit_error_max"].max() == 0
+        own = np.delete(synthesized["weights"], reference, axis=1)
+        np.testing.assert_array_equal(exported["weights"], np.clip(own, 0, 1))  # clipped, as tools hold them
+        fit_error = exported["fit_error_max"]
+        assert (fit_error[(own >= 0).all(axis=1) & (own <= 1).all(axis=1)] == 0).all()  # no fit, only the clip
         names = [str(name) for name in exported["names"]]
         jaw = exported["weights"][:, names.index("jawOpen")]
     rows = list(csv.DictReader((folder / "arkit.csv").open()))
@@ -173,7 +175,8 @@ def test_the_workflow_s_glb_and_arkit_curves_are_the_example_weights_not_a_fit(t
     mesh = read_ply(sorted((folder / "meshes").glob("*.ply"))[len(rows) // 2])[0]
     glb = read_glb(folder / "animation.glb")
     blended = glb["neutral"] + np.tensordot(glb["weights"][len(rows) // 2], glb["targets"], axes=1)
-    assert np.abs(blended / 0.01 - mesh).max() < 1e-4  # the glTF's blend is the PLY mesh (metres in the file)
+    middle = len(rows) // 2  # the glTF's blend is the PLY mesh (metres in the file) but for what the clip moves
+    assert np.linalg.norm(blended / 0.01 - mesh, axis=1).max() <= fit_error[middle] + 1e-4
 
 
 def test_a_whole_process_from_the_shell_with_the_transcript_as_text(tiny_run, tmp_path):

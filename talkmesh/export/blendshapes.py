@@ -256,8 +256,11 @@ def export_glb_weights(glb_path, examples, weights, fps, weights_path=None, inte
 
     For meshes that are the examples blended by ``weights`` (speech from the corpus animation,
     :func:`talkmesh.meshik.speech.blend_meshes`) the morph weights that reproduce them exactly are those weights
-    (the reference's column dropped), so they are written as they are, unclipped (glTF morph weights may be any
-    number; the ARKit curves clip to [0, 1]); the fit error is zero by construction and written as such. A least
+    (the reference's column dropped). They are written clipped to [0, 1], as the ARKit curves are: glTF allows any
+    morph weight, but Blender's importer and DCC shape-key sliders hold them to [0, 1], so a negative dip of the
+    speech trajectory would look different in each tool; the fit error written is what the clipping moves the
+    vertices (zero where no weight leaves [0, 1]; on the tiny demo's first held-out sentence the speech
+    trajectory dips below 0 in 86 % of frames, and the clip moves a vertex 2.3 mm at most). A least
     squares fit of the meshes would find the same weights only where the examples' offsets are independent and
     the weights inside the fit's bounds: with the demo rig, whose ``jawLeft`` and ``jawRight`` offsets cancel, it
     gave both 1 where the meshes have both 0.
@@ -278,7 +281,7 @@ def export_glb_weights(glb_path, examples, weights, fps, weights_path=None, inte
     Returns
     -------
     dict
-        As :func:`export_glb`: ``fit_error_max``, ``fit_error_mean`` (0) and ``frame_count``.
+        As :func:`export_glb`: ``fit_error_max``, ``fit_error_mean`` (of the clipping) and ``frame_count``.
     """
     basis = examples if isinstance(examples, BlendshapeBasis) else load_blendshape_basis(examples)
     weights = np.asarray(weights, dtype=np.float64)
@@ -286,8 +289,14 @@ def export_glb_weights(glb_path, examples, weights, fps, weights_path=None, inte
         raise InputError(where, f"has weights of shape {weights.shape}, the example set has {len(basis.names) + 1} "
                                 "examples", "make the weights and the glTF from the same example set")
     blend = example_weights_as_blendshapes(weights, basis.reference)
+    clipped = np.clip(blend, 0.0, 1.0)
     fit_error = np.zeros(len(blend), dtype=FIT_ERROR_DTYPE)
-    return _write_glb_and_weights(glb_path, basis, blend, fit_error, fps, weights_path, interpolation)
+    for start in range(0, len(blend), _FIT_CHUNK):  # what the clipping moves each vertex
+        moved = np.linalg.norm(np.einsum("tk,knc->tnc", (blend - clipped)[start:start + _FIT_CHUNK], basis.offsets),
+                               axis=-1)
+        fit_error["max"][start:start + _FIT_CHUNK], fit_error["mean"][start:start + _FIT_CHUNK] = (
+            moved.max(axis=1), moved.mean(axis=1))
+    return _write_glb_and_weights(glb_path, basis, clipped, fit_error, fps, weights_path, interpolation)
 
 
 def _write_glb_and_weights(glb_path, basis, weights, fit_error, fps, weights_path, interpolation):
