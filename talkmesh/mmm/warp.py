@@ -12,8 +12,13 @@ from talkmesh.mmm.morphable import to_uint8_image
 
 log = logging.getLogger("talkmesh")
 
+# Fast-math without reassociation or contraction (fused multiply-add): with them, the kernels numba compiles in the
+# process and those it loads from its cache gave other bits (the corpus's first frame analyzed 8e-6 apart), so a
+# run's results hung on which job compiled first; with these flags the two agree, at the same speed.
+FASTMATH = {"nnan", "ninf", "nsz", "arcp", "afn"}
 
-@numba.njit(cache=True, fastmath=True)
+
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _bilinear(field, x, y, channel):
     height, width = field.shape[0], field.shape[1]
     x = min(max(x, 0.0), width - 1.0)
@@ -26,7 +31,7 @@ def _bilinear(field, x, y, channel):
             + fy * ((1 - fx) * field[y1, x0, channel] + fx * field[y1, x1, channel]))
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _rasterized_inverse(flow_field, inverse, covered):
     """Start values of ``B``: the map ``p -> p + C(p)`` drawn triangle by triangle, each pixel it covers given
     the point of the reference cell it comes from (barycentric, so exact for a piecewise linear map).
@@ -68,7 +73,7 @@ def _rasterized_inverse(flow_field, inverse, covered):
                         covered[sy, sx] = True
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _invert_flow(flow_field, iterations):
     """``B`` with ``s = p + C(p)`` for ``p = s + B(s)``, by damped Newton steps on ``p + C(p) - s = 0``.
 
@@ -121,7 +126,7 @@ def _invert_flow(flow_field, iterations):
     return inverse
 
 
-@numba.njit(cache=True, fastmath=True, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _corner(size, coordinate):
     """Clamped bilinear cell of a coordinate on an axis of ``size`` samples: (lower index, fraction)."""
     coordinate = min(max(coordinate, 0.0), size - 1.0)
@@ -129,14 +134,14 @@ def _corner(size, coordinate):
     return lower, coordinate - lower
 
 
-@numba.njit(cache=True, fastmath=True, inline="always")
+@numba.njit(cache=True, fastmath=FASTMATH, inline="always")
 def _bilinear_sample(field, i, channel, x0, y0, wide, tall, w00, w01, w10, w11):
     """Bilinear value of prototype ``i``'s ``channel`` of a pixel-major field (h, w, N, c) at a cell's weights."""
     return (w00 * field[y0, x0, i, channel] + w01 * field[y0, x0 + wide, i, channel]
             + w10 * field[y0 + tall, x0, i, channel] + w11 * field[y0 + tall, x0 + wide, i, channel])
 
 
-@numba.njit(cache=True, fastmath=True, parallel=True)
+@numba.njit(cache=True, fastmath=FASTMATH, parallel=True)
 def _warp_and_blend(inverse, flows, images, weights, out):
     """``out(s) = sum_i w_i I_i(p + C_i(p))`` with ``p = s + B(s)``: every prototype warped, blended.
 
@@ -174,7 +179,7 @@ def _warp_and_blend(inverse, flows, images, weights, out):
             out[y, x, 2] = b
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=FASTMATH)
 def _warp_each(inverse, flows, images, out):
     """``out[s, c, i] = I_i(p + C_i(p))[c] / 255`` with ``p = s + B(s)``: every prototype, pixel-major.
 
