@@ -17,7 +17,7 @@ from talkmesh.io import exr
 from talkmesh.io.audio import extract_audio
 from talkmesh.io.records import write_json, write_npz
 from talkmesh.io.textgrid import read_frame_labels  # noqa: F401 (read here too)
-from talkmesh.io.video import VideoReader, VideoWriter
+from talkmesh.io.video import VideoReader, VideoWriter, video_frames
 
 MIN_FRAMES = 2
 
@@ -74,11 +74,6 @@ def clip_starts(info):
     return np.array([clip["start_frame"] for clip in info.get("clips", [])] or [0], dtype=np.int64)
 
 
-def _frames(path):
-    for _, _, frame in VideoReader(path):
-        yield frame
-
-
 def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth_path, mask=None,
                      method="dis_medium", robust="huber", max_iterations=3):
     """Remove head motion: one homography per frame against the first, the frames warped still, and the
@@ -91,7 +86,7 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
     """
     info = read_info(info_path)
     size = tuple(info["analysis_size"])
-    reference = next(_frames(frames_path))
+    reference = next(video_frames(frames_path))
     head = face_regions.head_mask(reference, override=mask, source=info["source"])
     face = face_regions.detect_face(reference)
     if face is None:
@@ -99,7 +94,7 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
                          "give a frontal video, or set stabilize.mask with a face box [x0, y0, x1, y1]")
     mouth = np.asarray(face_regions.mouth_box(face, size), dtype=np.int64)
     starts = clip_starts(info)
-    motion = stabilize.estimate_head_motion(_frames(frames_path), mask=head, analysis_size=size, method=method,
+    motion = stabilize.estimate_head_motion(video_frames(frames_path), mask=head, analysis_size=size, method=method,
                                             robust=robust, max_iterations=max_iterations,
                                             frame_count=info["frame_count"], source=info["source"],
                                             clip_starts=starts)
@@ -107,7 +102,7 @@ def stabilize_corpus(frames_path, info_path, motion_path, stabilized_path, mouth
     progress = Progress("stabilize: warp frames still", info["frame_count"])
     with VideoWriter(stabilized_path, info["fps"], size, lossless=True) as still, \
             VideoWriter(mouth_path, info["fps"], mouth_size, lossless=True) as crops:
-        for frame, homography in zip(_frames(frames_path), motion.homographies):
+        for frame, homography in zip(video_frames(frames_path), motion.homographies):
             steady = stabilize.stabilize_frame(frame, homography)
             still.write(steady)
             crops.write(np.ascontiguousarray(face_regions.crop_box(steady, mouth)))

@@ -439,24 +439,9 @@ class _MotionEstimator:
     def estimate(self, frame, initial, max_iterations, tolerance_px):
         """``(homography, residual, rounds)``; the residual is inf when a round gave an implausible motion,
         which is then returned without being warped with."""
-        homography = initial.copy()
-        rounds = 0
-        for rounds in range(1, max_iterations + 1):
-            # Cubic: linear interpolation blurs by an amount that depends on the sub-pixel phase, which biases
-            # the residual flow.
-            warped = self._warp_window(frame, homography, cv2.INTER_CUBIC)
-            flow = self.flow.calc(self.reference_window, warped, None)
-            moved = self.points + flow[self.window_index]
-            if not np.isfinite(moved).all():
-                return homography, float("inf"), rounds
-            update = fit_homography(self.points, moved, self.weights, self.robust)
-            homography = homography @ update
-            homography /= homography[2, 2]
-            if not plausible_homography(homography, self.box_corners, self.size):
-                return homography, float("inf"), rounds
-            if np.linalg.norm(_apply(update, self.box_corners) - self.box_corners, axis=1).max() < tolerance_px:
-                break
-        return homography, self.residual(frame, homography), rounds
+        homography, rounds, plausible = self._refine(frame, initial, lambda moved: fit_homography(
+            self.points, moved, self.weights, self.robust), max_iterations, tolerance_px)
+        return homography, self.residual(frame, homography) if plausible else float("inf"), rounds
 
     def register_take(self, frame, initial, max_rounds=3 * FRESH_ROUNDS, tolerance_px=0.1):
         """Similarity ``p_frame ~ S p_ref`` of another take's first frame: DIS flow in the mask, a robust
@@ -468,22 +453,35 @@ class _MotionEstimator:
         initial : (3, 3) float64
             Where to start (from the face boxes of the two frames, `_box_similarity`).
         """
-        similarity = initial.copy()
+        similarity, rounds, plausible = self._refine(frame, initial, lambda moved: fit_similarity(
+            self.points, moved, self.weights, robust="tukey"), max_rounds, tolerance_px)
+        return similarity if plausible else None, rounds
+
+    def _refine(self, frame, initial, fit, max_rounds, tolerance_px):
+        """Warp, flow, fit and compose until the fit's update moves the mask's box corners less than
+        ``tolerance_px``: ``(transform (3, 3), rounds, plausible)``; it stops at the first non-finite flow or
+        implausible motion (``plausible`` False).
+
+        ``fit`` maps the moved points (N, 2) to the update (3, 3) taking the reference points onto them.
+        """
+        transform = initial.copy()
         rounds = 0
         for rounds in range(1, max_rounds + 1):
-            warped = self._warp_window(frame, similarity, cv2.INTER_CUBIC)
+            # Cubic: linear interpolation blurs by an amount that depends on the sub-pixel phase, which biases
+            # the residual flow.
+            warped = self._warp_window(frame, transform, cv2.INTER_CUBIC)
             flow = self.flow.calc(self.reference_window, warped, None)
             moved = self.points + flow[self.window_index]
             if not np.isfinite(moved).all():
-                return None, rounds
-            update = fit_similarity(self.points, moved, self.weights, robust="tukey")
-            similarity = similarity @ update
-            similarity /= similarity[2, 2]
-            if not plausible_homography(similarity, self.box_corners, self.size):
-                return None, rounds
+                return transform, rounds, False
+            update = fit(moved)
+            transform = transform @ update
+            transform /= transform[2, 2]
+            if not plausible_homography(transform, self.box_corners, self.size):
+                return transform, rounds, False
             if np.linalg.norm(_apply(update, self.box_corners) - self.box_corners, axis=1).max() < tolerance_px:
                 break
-        return similarity, rounds
+        return transform, rounds, True
 
     def residual(self, frame, homography):
         """Mean absolute grey-level difference from the reference in the mask, the frame warped still."""

@@ -174,6 +174,12 @@ def _image_files(path):
     return None
 
 
+def video_frames(path):
+    """The frames of a video, decoded one at a time: a generator of (H, W, 3) uint8 BGR (:class:`VideoReader`)."""
+    for _, _, frame in VideoReader(path):
+        yield frame
+
+
 class VideoReader:
     """Stream the frames of a video file or an image sequence, one at a time.
 

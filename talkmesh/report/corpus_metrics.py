@@ -9,12 +9,7 @@ from talkmesh.corpus import stabilize
 from talkmesh.corpus.align import boundary_errors_ms
 from talkmesh.corpus.digitize import clip_starts, read_info
 from talkmesh.io.textgrid import Alignment, Segment, read_align, read_textgrid
-from talkmesh.io.video import VideoReader
-
-
-def _frames(path):
-    for _, _, frame in VideoReader(path):
-        yield frame
+from talkmesh.io.video import video_frames
 
 
 def stabilize_jitter_metrics(frames_path, stabilized_path, motion_path, info_path):
@@ -39,9 +34,9 @@ def stabilize_jitter_metrics(frames_path, stabilized_path, motion_path, info_pat
     with np.load(motion_path) as motion:
         mask, homographies = motion["mask"], motion["homographies"]
         diverged = int(motion["diverged"].sum()) if "diverged" in motion.files else 0
-    stable = stabilize.frame_to_frame_jitter_px(_frames(stabilized_path), mask, starts)
-    raw = stabilize.frame_to_frame_jitter_px(_frames(frames_path), mask, starts)
-    reader = iter(_frames(stabilized_path))
+    stable = stabilize.frame_to_frame_jitter_px(video_frames(stabilized_path), mask, starts)
+    raw = stabilize.frame_to_frame_jitter_px(video_frames(frames_path), mask, starts)
+    reader = iter(video_frames(stabilized_path))
     first, second = next(reader), next(reader)
     difference = (stabilize._gray(second).astype(np.float64) - stabilize._gray(first).astype(np.float64))[mask]
     noise_grey = float(difference.std() / np.sqrt(2.0))

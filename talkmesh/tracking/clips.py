@@ -51,10 +51,16 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
             raise InputError(head_motion_path, f"holds {len(homographies)} frames, {video_path} "
                                                f"{len(result.points)}",
                              "estimate the head motion again from this video", stale=head_motion_path)
-    homographies = scale_homographies(homographies, analysis_size, reader.size)
-    write_npz(out_path, {"points": result.points, "stabilized_points": stabilize_points(result.points, homographies),
-                         "homographies": homographies, "flags": result.flags, "fb_error_px": result.fb_error_px,
-                         "fps": np.float64(reader.fps), "image_size": np.asarray(reader.size, np.int64)})
+    _write_track(out_path, result.points, result.flags, result.fb_error_px,
+                 scale_homographies(homographies, analysis_size, reader.size), reader.fps, reader.size)
+
+
+def _write_track(out_path, points, flags, fb_error_px, homographies, fps, size, **extra):
+    """The track npz: the points (T, 48, 2) as tracked and with the head motion (T, 3, 3, at the video's
+    ``size``) removed, the tracker's flags and forward-backward errors, ``fps``, ``image_size`` and ``extra``."""
+    write_npz(out_path, {"points": points, "stabilized_points": stabilize_points(points, homographies),
+                         "homographies": homographies, "flags": flags, "fb_error_px": fb_error_px,
+                         "fps": np.float64(fps), "image_size": np.asarray(size, np.int64), **extra})
 
 
 def track_corpus(info_path, out_path, points_path, head_motion_path, corrections=None):
@@ -101,13 +107,10 @@ def track_corpus(info_path, out_path, points_path, head_motion_path, corrections
         take_keys = {frame - start: points for frame, points in keys.items()
                      if start <= frame < start + clip["frame_count"]}
         parts.append(track_points(VideoReader(video), initial, corrections=take_keys or None, name=str(video)))
-    points = np.concatenate([part.points for part in parts])
-    homographies = scale_homographies(homographies, analysis_size, size)
-    write_npz(out_path, {"points": points, "stabilized_points": stabilize_points(points, homographies),
-                         "homographies": homographies, "flags": np.concatenate([part.flags for part in parts]),
-                         "fb_error_px": np.concatenate([part.fb_error_px for part in parts]),
-                         "fps": np.float64(info["fps"]), "image_size": np.asarray(size, np.int64),
-                         "clip_starts": np.array([clip["start_frame"] for clip in info["clips"]], np.int64)})
+    _write_track(out_path, *(np.concatenate([getattr(part, name) for part in parts])
+                             for name in ("points", "flags", "fb_error_px")),
+                 scale_homographies(homographies, analysis_size, size), info["fps"], size,
+                 clip_starts=np.array([clip["start_frame"] for clip in info["clips"]], np.int64))
 
 
 def carry_points_over(reference_video, reference_points_path, frame, video_path):
