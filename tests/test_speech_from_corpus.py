@@ -11,7 +11,7 @@ from talkmesh.io.textgrid import read_frame_labels
 from talkmesh.meshik.animate import blend_examples
 from talkmesh.meshik.speech import (
     blend_meshes,
-    read_phoneme_models,
+    read_speech_model,
     synthesize_weights,
     upper_face_examples,
     with_background_upper_face,
@@ -45,7 +45,7 @@ def corpus(seed=0, sentences=15):
 
 
 def trained_models(folder):
-    return read_phoneme_models(read_npz(folder / "model.npz"), folder / "model.npz")
+    return read_speech_model(read_npz(folder / "model.npz"), folder / "model.npz")
 
 
 @pytest.fixture()

@@ -62,7 +62,7 @@ class Model:
         The results/ folder it came from.
     prepared : dict
         The example set: ``names (k,)``, ``vertices (k, n, 3)``, ``faces (m, 3)``, ``reference``, ``handles (48,)``.
-    phonemes : talkmesh.mmm.trajectory.PhonemeModels
+    speech_model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
     corpus_weights : (Tc, k) float64
     corpus_labels : (Tc,) str
     basis : talkmesh.export.blendshapes.BlendshapeBasis
@@ -71,7 +71,7 @@ class Model:
 
     folder: Path
     prepared: dict
-    phonemes: object
+    speech_model: object
     corpus_weights: np.ndarray
     corpus_labels: np.ndarray
     basis: object
@@ -89,7 +89,7 @@ def load_model(folder):
     from talkmesh.export.blendshapes import blendshape_basis
     from talkmesh.io.records import read_npz
     from talkmesh.io.textgrid import read_frame_labels
-    from talkmesh.meshik.speech import read_phoneme_models
+    from talkmesh.meshik.speech import read_speech_model
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -105,7 +105,7 @@ def load_model(folder):
         prepared = read_npz(paths["examples"], keys=("names", "vertices", "faces", "reference", "handles"))
         basis = blendshape_basis(prepared["names"], prepared["vertices"], prepared["faces"], prepared["reference"])
     with _model_file(paths["speech_model"]):
-        phonemes = read_phoneme_models(read_npz(paths["speech_model"]), paths["speech_model"])
+        speech_model = read_speech_model(read_npz(paths["speech_model"]), paths["speech_model"])
     with _model_file(paths["corpus_weights"]):
         corpus_weights = read_npz(paths["corpus_weights"], keys=("weights",))["weights"].astype(np.float64)
     with _model_file(paths["corpus_labels"]):
@@ -114,14 +114,14 @@ def load_model(folder):
         except (StopIteration, IndexError, UnicodeDecodeError) as error:
             raise InputError(paths["corpus_labels"], f"is not a frame-phone table ({type(error).__name__})") from None
     example_count = len(prepared["vertices"])
-    if phonemes.dimensions != example_count:
-        raise InputError(paths["speech_model"], f"models {phonemes.dimensions} example weights, "
+    if speech_model.dimensions != example_count:
+        raise InputError(paths["speech_model"], f"models {speech_model.dimensions} example weights, "
                                                 f"{paths['examples']} has {example_count} examples", _BUILD_HINT)
     if corpus_weights.ndim != 2 or corpus_weights.shape != (len(corpus_labels), example_count):
         raise InputError(paths["corpus_weights"], f"holds weights of shape {corpus_weights.shape}, not one row per "
                                                   f"corpus frame ({len(corpus_labels)}) of {example_count} examples",
                          _BUILD_HINT)
-    return Model(folder=folder, prepared=prepared, phonemes=phonemes, corpus_weights=corpus_weights,
+    return Model(folder=folder, prepared=prepared, speech_model=speech_model, corpus_weights=corpus_weights,
                  corpus_labels=corpus_labels, basis=basis)
 
 
@@ -209,8 +209,8 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
     frame_count = utterance_frame_count(alignment.duration_s, SPEECH_FPS)
     labels = frame_labels(alignment, SPEECH_FPS, frame_count)
     lap("align")
-    weights = speech_weights(model.prepared, model.phonemes, labels, model.corpus_weights, model.corpus_labels,
-                             where=model.folder / MODEL_FILES["speech_model"])
+    weights = speech_weights(model.prepared, model.speech_model, labels, model.corpus_weights, model.corpus_labels,
+                             where=model.folder / MODEL_FILES["speech_model"], fps=SPEECH_FPS)
     lap("weights")
     with _staging_folder(out_folder) as staging:
         write_textgrid(staging / "alignment.TextGrid", alignment)

@@ -107,6 +107,8 @@ class TrajectorySettings:
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = 3
+    model: str = "phonemes"
+    window_s: float = 0.36
 
     # keys of the config section that are not settings of this object
     OTHER_KEYS = ()
@@ -140,7 +142,7 @@ class MeshikSettings:
 
     # keys of the config section that are not settings of this object: where speech meshes come from, and the
     # overrides of drive videos and of the corpus animation
-    OTHER_KEYS = ("speech_from", "drive", "corpus")
+    OTHER_KEYS = ("speech_from", "speech_model", "drive", "corpus")
 
     @classmethod
     def from_config(cls, config, kind):

@@ -143,6 +143,14 @@ def read_frame_labels(labels_path):
         return np.array([line.rstrip("\n").split("\t")[2] for line in stream])
 
 
+def read_frame_rate(labels_path):
+    """Frames per second of a frame-phone TSV, from its first two rows' ``time_s``; None for one frame or none."""
+    with open(labels_path, encoding="utf-8") as stream:
+        next(stream)
+        times = [float(line.split("\t")[1]) for line, _ in zip(stream, range(2))]
+    return 1.0 / (times[1] - times[0]) if len(times) == 2 and times[1] > times[0] else None
+
+
 def write_textgrid(path, alignment):
     """Write an alignment as a long-format Praat TextGrid (UTF-8), atomically.
 

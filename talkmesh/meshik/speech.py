@@ -1,7 +1,7 @@
 """An utterance's meshes straight from the corpus animation (``meshik.speech_from: corpus_animation``).
 
-Its example weights come from its frame phones by the phoneme trajectory model trained on the corpus video's own
-animation (:func:`synthesize_weights`); the eyes and brows, which the phones say nothing about, take the weights
+Its example weights come from its frame phones by the speech model trained on the corpus video's own animation
+(:func:`synthesize_weights`; ``meshik.speech_model``: the phone-window regression, or the phoneme trajectories); the eyes and brows, which the phones say nothing about, take the weights
 of the corpus frames behind the face video (:func:`with_background_upper_face`); the meshes are the examples
 blended by those weights, all frames in one array operation (:func:`blend_meshes`), and written only when PLY
 files are wanted (:func:`write_blended_meshes`). Since the weights are known, the glTF morph weights and ARKit
@@ -18,7 +18,7 @@ from talkmesh.core.errors import InputError
 from talkmesh.core.features import EYES_AND_BROWS, LIPS_JAW_AND_CHIN
 from talkmesh.core.progress import Progress
 from talkmesh.io.ply import write_ply
-from talkmesh.mmm import trajectory
+from talkmesh.mmm import phone_window
 from talkmesh.mmm.phones import background_frames
 
 
@@ -45,8 +45,8 @@ def upper_face_examples(prepared, ratio=0.25):
     return (upper > 0) & (lower < ratio * upper)
 
 
-def read_phoneme_models(arrays, where):
-    """The phoneme trajectory models of the corpus animation from their arrays (``speech_model.npz``).
+def read_speech_model(arrays, where):
+    """The corpus animation's speech model from its arrays (``speech_model.npz``).
 
     Parameters
     ----------
@@ -56,24 +56,26 @@ def read_phoneme_models(arrays, where):
 
     Returns
     -------
-    talkmesh.mmm.trajectory.PhonemeModels
+    talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
     """
-    return trajectory.PhonemeModels.from_arrays(arrays, source=str(where))
+    return phone_window.read_speech_model(arrays, where)
 
 
-def synthesize_weights(phonemes, labels, example_count, where="the speech model"):
-    """An utterance's example weights from its frame phones, by the corpus animation's trajectory model.
+def synthesize_weights(model, labels, example_count, where="the speech model", fps=None):
+    """An utterance's example weights from its frame phones, by the corpus animation's speech model.
 
     Parameters
     ----------
-    phonemes : talkmesh.mmm.trajectory.PhonemeModels
-        From :func:`read_phoneme_models`.
+    model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
+        From :func:`read_speech_model`.
     labels : (T,) str
         The utterance's phone at every video frame (:func:`talkmesh.io.textgrid.frame_labels`).
     example_count : int
         The number of example meshes, reference included.
     where : str or Path
-        The models' file, for messages.
+        The model's file, for messages.
+    fps : float, optional
+        The frames' rate (default the corpus's; the phoneme trajectories count frames and ignore it).
 
     Returns
     -------
@@ -88,10 +90,10 @@ def synthesize_weights(phonemes, labels, example_count, where="the speech model"
     if len(labels) == 0:
         raise InputError("the utterance", "has zero length: it gives no video frame to animate",
                          "give speech at least one video frame long (34 ms at 29.97 fps)")
-    if phonemes.dimensions != example_count:
-        raise InputError(where, f"models {phonemes.dimensions} example weights, the examples are {example_count}",
+    if model.dimensions != example_count:
+        raise InputError(where, f"models {model.dimensions} example weights, the examples are {example_count}",
                          "solve the corpus animation with these examples and train the speech model again")
-    return trajectory.synthesize_trajectory(phonemes, labels)
+    return model.predict(labels, fps)
 
 
 def with_background_upper_face(weights, upper_face, corpus_weights, corpus_labels):
@@ -120,23 +122,25 @@ def with_background_upper_face(weights, upper_face, corpus_weights, corpus_label
     return weights
 
 
-def speech_weights(prepared, phonemes, labels, corpus_weights, corpus_labels, where="the speech model"):
+def speech_weights(prepared, model, labels, corpus_weights, corpus_labels, where="the speech model", fps=None):
     """An utterance's example weights: :func:`synthesize_weights`, then :func:`with_background_upper_face`.
 
     Parameters
     ----------
     prepared : dict
         The example set (:func:`talkmesh.meshik.animate.load_prepared`).
-    phonemes : talkmesh.mmm.trajectory.PhonemeModels
+    model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
     labels : (T,) str
     corpus_weights : (Tc, k) float64
     corpus_labels : (Tc,) str
+    fps : float, optional
+        The frames' rate (:func:`synthesize_weights`).
 
     Returns
     -------
     (T, k) float64
     """
-    weights = synthesize_weights(phonemes, labels, len(prepared["vertices"]), where)
+    weights = synthesize_weights(model, labels, len(prepared["vertices"]), where, fps)
     return with_background_upper_face(weights, upper_face_examples(prepared), corpus_weights, corpus_labels)
 
 

@@ -9,7 +9,8 @@ from talkmesh.core.settings import TrajectorySettings
 from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
-from talkmesh.mmm import analysis, morphable, phones, trajectory, warp
+from talkmesh.io.textgrid import read_frame_rate
+from talkmesh.mmm import analysis, morphable, phone_window, phones, trajectory, warp
 
 
 def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
@@ -52,7 +53,8 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         ``train_variances``, L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
         phone targets are refitted through the trained smoother on the training sentences
         (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames), then ``lam`` and the variances are
-        trained again for them (see `talkmesh.mmm.trajectory`).
+        trained again for them (see `talkmesh.mmm.trajectory`); ``model``, what the mouth is synthesized with
+        (``phonemes``, or ``phone_window`` with its ``window_s``; see :func:`train_speech_model`).
 
     Returns
     -------
@@ -63,8 +65,9 @@ def train(analysis_paths, labels_path, out_path, settings=None):
     labels, starts = read_frame_labels(labels_path), read_clip_starts(labels_path)
     parameters, psnr = read_analysis(analysis_paths)
     masks, _ = phones.corpus_split(labels, starts)
-    trained, figures = train_trajectories(parameters, labels, settings, clip_starts=starts)
-    write_npz(out_path, trained.to_arrays())
+    arrays, figures = train_speech_model(parameters, labels, settings, clip_starts=starts,
+                                         fps=read_frame_rate(labels_path))
+    write_npz(out_path, arrays)
     return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
 
@@ -127,6 +130,53 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
     return trained, figures
 
 
+def train_speech_model(parameters, labels, settings=None, shared_scale=False, clip_starts=None, fps=None,
+                       projection=None):
+    """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and with
+    ``settings.model == "phone_window"`` a phone-window model fitted on the same training sentences, its ridge
+    chosen on the tuning ones (`talkmesh.mmm.phone_window`); the file's ``model`` says which synthesizes.
+
+    Parameters
+    ----------
+    parameters : (T, d) float64
+    labels : (T,) str
+    settings : talkmesh.core.settings.TrajectorySettings, optional
+    shared_scale, clip_starts
+        As for :func:`train_trajectories`.
+    fps : float, optional
+        The corpus's frame rate (needed for ``phone_window``).
+    projection : (d, q) float, optional
+        What the phone-window model's tuning error is measured on (`talkmesh.mmm.phone_window.fit_phone_window`).
+
+    Returns
+    -------
+    arrays : dict of str to array
+        For :func:`talkmesh.mmm.phone_window.read_speech_model`.
+    figures : dict
+        Those of :func:`train_trajectories`; with ``phone_window`` also ``trajectory_test_nrmse_phone_window``
+        (in the same units) and ``phone_window_ridge``.
+    """
+    settings = settings or TrajectorySettings()
+    if settings.model not in phone_window.MODELS:
+        raise ValueError(f"unknown speech model {settings.model!r}; use one of {phone_window.MODELS}")
+    trained, figures = train_trajectories(parameters, labels, settings, shared_scale, clip_starts)
+    arrays = trained.to_arrays() | {"model": np.array(settings.model)}
+    if settings.model == "phone_window":
+        if not fps:
+            raise InputError("the corpus frame phones", "give no frame rate (one frame or none)",
+                             "digitize a corpus of more than one frame")
+        _, sets = phones.corpus_split(labels, clip_starts)
+        window, report = phone_window.fit_phone_window(parameters, labels, sets["train"], fps, settings.window_s,
+                                                       tune_spans=sets["tune"], projection=projection)
+        arrays |= window.to_arrays()
+        squared = sum(float(np.sum(((window.predict(labels[a:b]) - parameters[a:b]) / trained.scale) ** 2))
+                      for a, b in sets["test"])
+        count = sum(b - a for a, b in sets["test"]) * parameters.shape[1]
+        figures |= {"trajectory_test_nrmse_phone_window": float(np.sqrt(squared / count)),
+                    "phone_window_ridge": report["ridge"]}
+    return arrays, figures
+
+
 SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
 
 
@@ -137,7 +187,8 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     Parameters
     ----------
     method : {"trajectory", "viseme_lookup"}
-        The trained trajectory model, or the baseline: each phone's nearest prototype, held (no trajectory).
+        The trained speech model (the file's ``model``: phoneme trajectories or phone window), or the baseline:
+        each phone's nearest prototype, held (no trajectory).
     parameters_path : str or Path, optional
         Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
 
@@ -155,10 +206,10 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     labels = utterance_labels(labels_path)
     model = morphable.load_model(morphable_path)
     arrays = read_npz(phonemes_path, "retrain the phoneme models")
-    phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
     if method == "trajectory":
-        parameters = trajectory.synthesize_trajectory(phonemes, labels)
+        parameters = phone_window.read_speech_model(arrays, phonemes_path).predict(labels, fps)
     else:
+        phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
         parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)
     with VideoWriter(out_path, fps, model.size, lossless=True) as writer:
         for image in warp.synthesize_sequence(model, parameters, task=f"mmm synthesis ({method})"):
@@ -177,7 +228,7 @@ def utterance_labels(labels_path):
     return labels
 
 
-def train_weights(weights_path, labels_path, out_path, settings=None):
+def train_weights(weights_path, labels_path, out_path, settings=None, examples_path=None):
     """Phoneme models over MeshIK's example weights: the trajectory model of :func:`train`, trained on the
     corpus video's own animation (its frames tracked and solved like a drive video's) instead of its MMM
     parameters, so that speech can be animated without passing through a synthesized video.
@@ -189,12 +240,16 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
     labels_path : str or Path
         The corpus frame phones (T rows).
     settings : talkmesh.core.settings.TrajectorySettings, optional
-        As for :func:`train` (the ``mmm.trajectory`` settings).
+        As for :func:`train` (the ``mmm.trajectory`` settings, with ``model`` from ``meshik.speech_model``).
+    examples_path : str or Path, optional
+        The prepared examples (``results/meshik/examples.npz``): the phone-window model's ridge is then chosen
+        by the error of the feature vertices the weights move, not of the weights themselves (many examples
+        move nothing the measures see).
 
     Returns
     -------
     dict
-        The trajectory figures of :func:`train_trajectories`.
+        The figures of :func:`train_speech_model`.
     """
     weights = read_npz(weights_path, "solve the corpus animation again",
                        keys=("weights",))["weights"].astype(np.float64)
@@ -203,7 +258,13 @@ def train_weights(weights_path, labels_path, out_path, settings=None):
         raise InputError(weights_path, f"has {len(weights)} frames, the corpus phones {len(labels)} "
                                        f"({labels_path})",
                          "track and solve the corpus animation again from the current corpus", stale=weights_path)
-    trained, figures = train_trajectories(weights, labels, settings, shared_scale=True,
-                                          clip_starts=read_clip_starts(labels_path))
-    write_npz(out_path, trained.to_arrays())
+    projection = None
+    if examples_path is not None:
+        examples = read_npz(examples_path, "prepare the example meshes again", keys=("vertices", "handles", "reference"))
+        vertices = np.asarray(examples["vertices"], np.float64)[:, examples["handles"]]  # (k, 48, 3)
+        projection = (vertices - vertices[int(examples["reference"])]).reshape(len(vertices), -1)
+    arrays, figures = train_speech_model(weights, labels, settings, shared_scale=True,
+                                         clip_starts=read_clip_starts(labels_path), fps=read_frame_rate(labels_path),
+                                         projection=projection)
+    write_npz(out_path, arrays)
     return figures

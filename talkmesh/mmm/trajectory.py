@@ -89,6 +89,11 @@ class PhonemeModels:
     def dimensions(self):
         return int(self.means.shape[1])
 
+    def predict(self, labels, fps=None):
+        """The trajectory of a label sequence (`synthesize_trajectory`); ``fps`` is unused (the model counts
+        frames), so that it synthesizes like :class:`talkmesh.mmm.phone_window.PhoneWindowModel`. (T, d)"""
+        return synthesize_trajectory(self, labels)
+
     def smoothness_vector(self, smoothness=None):
         """(d,) float64: ``lam`` of every dimension (``smoothness`` overrides the models' own)."""
         value = self.smoothness if smoothness is None else smoothness

@@ -178,17 +178,19 @@ rule meshik_corpus:
 
 
 rule speech_train:
-    """Per-phoneme Gaussians over the example weights of the corpus animation, with the MMM trajectory
-    model's settings (mmm.trajectory) and training."""
+    """The speech model of the corpus animation's example weights (meshik.speech_model): the phone-window
+    regression, or per-phoneme Gaussians with the MMM trajectory model's settings (mmm.trajectory)."""
     input:
         weights="results/corpus/weights.npz",
         labels="results/corpus/frame_phones.tsv",
+        examples="results/meshik/examples.npz",
     output:
         model="results/meshik/speech_model.npz",
         metrics="results/metrics/speech_trajectory.json",
     params:
         code=library_code("speech_train.py"),
-        trajectory=config["mmm"]["trajectory"],
+        trajectory={key: value for key, value in config["mmm"]["trajectory"].items() if key != "model"},
+        speech_model=config["meshik"]["speech_model"],
     conda:
         "../envs/talkmesh.yaml"
     log:

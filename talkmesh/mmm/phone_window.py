@@ -1,0 +1,243 @@
+"""Phone-window regression: each frame's parameters from the phones heard around it (the default speech model).
+
+The paper's phoneme model (`talkmesh.mmm.trajectory`) gives each phone one Gaussian target and lets a smoothness
+carry the mouth between targets. What a mouth does at a frame depends on more: the phones on either side
+(coarticulation: the lips round for an /UW/ before it starts), how long the phone lasts, and where in the phone
+the frame lies. This model learns all three from the corpus, as a linear map:
+
+- **Features** of frame ``t``: the one-hot phone at each of ``m`` times ``t + offsets_s`` (a window of
+  ``window_s`` either side, at the corpus's frame spacing), ``m * p`` numbers for ``p`` phones. A window
+  reaching past the utterance sees its first or last phone (silence, in practice).
+- **Map**: ridge regression from the features to the frame's parameters (MMM ``[alpha, beta]``, or the corpus
+  animation's example weights), ``y = (x - x_mean) B + y_mean``, fitted on the training sentences; the ridge
+  weight is chosen on the tuning sentences from `RIDGE_GRID`.
+- A phone the corpus never shows takes the most frequent seen phone of its class (`talkmesh.mmm.phones`), then
+  silence, with a log message naming it.
+
+On the corpus's own test sentences it follows the corpus better than the trajectory model: GRID speaker s1's
+example weights (inner-lip gap against the landmark detector on his video, 10 test takes) 0.80 against 0.74,
+and every figure in ``results/metrics/`` says how it does on a run's corpus.
+"""
+import dataclasses
+import logging
+
+import numpy as np
+
+from talkmesh.core.errors import InputError
+from talkmesh.mmm.phones import SILENCE, phone_class
+from talkmesh.mmm.trajectory import PhonemeModels
+
+log = logging.getLogger("talkmesh")
+
+MODELS = ("phonemes", "phone_window")
+"""The phone-to-parameters models a speech model file can hold: the paper's phoneme trajectories (always
+stored: the viseme-lookup baseline uses their means) and this module's."""
+
+RIDGE_GRID = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
+"""Ridge weights tried, in frames (the weight of the penalty on the coefficients against the squared error)."""
+
+
+def _normalized(label):
+    return str(label).rstrip("012").upper()
+
+
+@dataclasses.dataclass
+class PhoneWindowModel:
+    """A ridge map from the phones in a window around each frame to the frame's parameters.
+
+    Attributes
+    ----------
+    phones : list of str
+        The phones seen in the training sentences (``SIL`` included): the one-hot's columns.
+    counts : (p,) int64
+        Training frames of each phone.
+    offsets_s : (m,) float64
+        Times, relative to the frame, at which the phone is read.
+    coefficients : (m * p, d) float64
+        ``B``, rows offset-major (offset 0's ``p`` phones first).
+    feature_mean : (m * p,) float64
+    output_mean : (d,) float64
+    ridge : float
+        The ridge weight it was fitted with.
+    fps : float
+        The corpus's frame rate (what `predict` assumes when not told another).
+    """
+
+    phones: list
+    counts: np.ndarray
+    offsets_s: np.ndarray
+    coefficients: np.ndarray
+    feature_mean: np.ndarray
+    output_mean: np.ndarray
+    ridge: float
+    fps: float
+
+    @property
+    def dimensions(self):
+        return int(self.coefficients.shape[1])
+
+    def phone_indices(self, labels):
+        """(T,) int64: the column of each label's phone, a never-seen phone taking a seen one (module docstring)."""
+        reported = self.__dict__.setdefault("_reported_substitutes", set())  # say it once per model
+        index = {phone: i for i, phone in enumerate(self.phones)}
+        out = np.empty(len(labels), np.int64)
+        for position, label in enumerate(labels):
+            phone = _normalized(label)
+            if phone not in index:
+                index[phone] = self._substitute(phone)
+                if phone not in reported:
+                    reported.add(phone)
+                    log.warning(f"phoneme {str(label)!r} was never seen in the corpus: using the model of "
+                                f"{self.phones[index[phone]]}")
+            out[position] = index[phone]
+        return out
+
+    def _substitute(self, phone):
+        name = phone_class(phone)
+        same = [i for i, seen in enumerate(self.phones) if name is not None and phone_class(seen) == name]
+        if same:
+            return max(same, key=lambda i: self.counts[i])
+        return self.phones.index(SILENCE) if SILENCE in self.phones else int(np.argmax(self.counts))
+
+    def features(self, labels, fps=None):
+        """The one-hot window features of a label sequence at ``fps`` frames per second (default the corpus's).
+        (T, m * p) float64"""
+        fps = self.fps if fps is None else float(fps)
+        columns = self.phone_indices(labels)
+        frames = len(columns)
+        out = np.zeros((frames, len(self.offsets_s) * len(self.phones)))
+        rows = np.arange(frames)
+        for k, offset in enumerate(self.offsets_s):
+            source = np.clip(np.round(rows + offset * fps).astype(np.int64), 0, frames - 1)
+            out[rows, k * len(self.phones) + columns[source]] = 1.0
+        return out
+
+    def predict(self, labels, fps=None):
+        """The parameters of every frame of a label sequence at ``fps`` (default the corpus's). labels (T,) str;
+        returns (T, d) float64."""
+        if len(labels) == 0:
+            raise InputError("utterance", "has zero length (no frames to animate)",
+                             "give speech at least one video frame long (34 ms at 29.97 fps)")
+        return (self.features(labels, fps) - self.feature_mean) @ self.coefficients + self.output_mean
+
+    def to_arrays(self, prefix="window_"):
+        """Arrays for an npz (beside the phoneme models), keys starting with ``prefix``."""
+        return {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}counts": self.counts,
+                f"{prefix}offsets_s": self.offsets_s, f"{prefix}coefficients": self.coefficients,
+                f"{prefix}feature_mean": self.feature_mean, f"{prefix}output_mean": self.output_mean,
+                f"{prefix}ridge": np.float64(self.ridge), f"{prefix}fps": np.float64(self.fps)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix="window_", source="phone-window model"):
+        if f"{prefix}coefficients" not in arrays:
+            raise InputError(source, "holds no phone-window model", "train the speech model again", stale=source)
+        return cls(phones=[str(p) for p in arrays[f"{prefix}phones"]], counts=np.asarray(arrays[f"{prefix}counts"]),
+                   offsets_s=np.asarray(arrays[f"{prefix}offsets_s"], np.float64),
+                   coefficients=np.asarray(arrays[f"{prefix}coefficients"], np.float64),
+                   feature_mean=np.asarray(arrays[f"{prefix}feature_mean"], np.float64),
+                   output_mean=np.asarray(arrays[f"{prefix}output_mean"], np.float64),
+                   ridge=float(arrays[f"{prefix}ridge"]), fps=float(arrays[f"{prefix}fps"]))
+
+
+def _centred(error):
+    """A sentence's error without its mean over the sentence's frames. (T, q)"""
+    return error - error.mean(0)
+
+
+def window_offsets(window_s, fps):
+    """(m,) float64: the frame times from ``-window_s`` to ``window_s`` at ``1 / fps`` spacing, 0 among them."""
+    half = int(np.floor(window_s * fps + 1e-9))
+    return np.arange(-half, half + 1) / float(fps)
+
+
+def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID, tune_spans=None, projection=None):
+    """A phone-window model of a corpus's per-frame parameters.
+
+    Parameters
+    ----------
+    parameters : (T, d) float
+        One row per corpus frame.
+    labels : (T,) str
+        The frame phones.
+    spans : list of (start, stop)
+        The training sentences (each sentence's window stops at its own edges).
+    fps : float
+        The corpus's frame rate.
+    window_s : float
+        Half-width of the window, seconds.
+    ridges : sequence of float
+        Ridge weights to try; with ``tune_spans`` the one with the least tuning error is kept, else the first.
+    tune_spans : list of (start, stop), optional
+        The tuning sentences. Their error is measured without each sentence's mean: a constant offset over a
+        sentence (a take's rest pose, its lighting) is no phone's doing, and counted in it favours the
+        heavy ridge that predicts every frame near the mean (GRID speaker s1's weights).
+    projection : (d, q) float, optional
+        What the tuning error is measured on: ``parameters @ projection`` (for example the feature vertices'
+        offsets of each example, so that the error is the meshes' and not the weights'); default each dimension
+        in units of its standard deviation.
+
+    Returns
+    -------
+    model : PhoneWindowModel
+    report : dict
+        ``ridge`` chosen and ``tune_nrmse_by_ridge``: per ridge tried, the tuning sentences' RMS error (of the
+        projected parameters) over the RMS spread of the projected training frames.
+    """
+    parameters = np.asarray(parameters, np.float64)
+    labels = np.array([_normalized(label) for label in labels])
+    if len(parameters) != len(labels):
+        raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
+    if not spans:
+        raise InputError("phone-window model", "has no training sentences", "give the corpus more sentences")
+    train = np.concatenate([np.arange(a, b) for a, b in spans])
+    phones, counts = np.unique(labels[train], return_counts=True)
+    shell = PhoneWindowModel(phones=list(phones), counts=counts.astype(np.int64),
+                             offsets_s=window_offsets(window_s, fps), coefficients=np.zeros((0, 0)),
+                             feature_mean=np.zeros(0), output_mean=np.zeros(parameters.shape[1]), ridge=0.0,
+                             fps=float(fps))
+    features = np.concatenate([shell.features(labels[a:b], fps) for a, b in spans])
+    targets = parameters[train]
+    shell.feature_mean, shell.output_mean = features.mean(0), targets.mean(0)
+    centred = features - shell.feature_mean
+    gram, cross = centred.T @ centred, centred.T @ (targets - shell.output_mean)
+    projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
+    spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
+    candidates, errors = [], {}
+    for ridge in (ridges if tune_spans else ridges[:1]):
+        model = dataclasses.replace(shell, ridge=float(ridge),
+                                    coefficients=np.linalg.solve(gram + ridge * np.eye(len(gram)), cross))
+        candidates.append(model)
+        if tune_spans:
+            squared = [np.sum(_centred((model.predict(labels[a:b], fps) - parameters[a:b]) @ projection) ** 2)
+                       for a, b in tune_spans]
+            count = sum(b - a for a, b in tune_spans) * projection.shape[1]
+            errors[float(ridge)] = float(np.sqrt(np.sum(squared) / count) / spread)
+    best = min(candidates, key=lambda model: errors.get(model.ridge, 0.0))
+    log.info(f"phone-window model: {len(phones)} phones, {len(shell.offsets_s)} offsets, ridge {best.ridge:g}"
+             + (f" (tuning NRMSE {errors[best.ridge]:.4f})" if errors else ""))
+    return best, {"ridge": best.ridge, "tune_nrmse_by_ridge": errors}
+
+
+def read_speech_model(arrays, source):
+    """The model a speech model file synthesizes with: its ``model`` key names it (`MODELS`; files without the
+    key hold the phoneme models alone).
+
+    Parameters
+    ----------
+    arrays : mapping of str to array
+        The npz's arrays (``results/mmm/model.npz``, ``results/meshik/speech_model.npz``).
+    source : str or Path
+        The file, for messages.
+
+    Returns
+    -------
+    PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
+        Either has ``dimensions`` and ``predict(labels, fps)``.
+    """
+    kind = str(arrays["model"]) if "model" in arrays else "phonemes"
+    if kind not in MODELS:
+        raise InputError(source, f"holds a speech model of unknown kind {kind!r}", "train the speech model again",
+                         stale=source)
+    if kind == "phone_window":
+        return PhoneWindowModel.from_arrays(arrays, source=str(source))
+    return PhonemeModels.from_arrays(arrays, source=str(source))
