@@ -32,13 +32,6 @@ from talkmesh.mmm.phones import SILENCE, durations, phone_class, segments
 log = logging.getLogger("talkmesh")
 
 
-"""Classes of ARPAbet phones by how the lips and jaw look, for backing off from phones never seen."""
-
-
-# ---------------------------------------------------------------------------------------------------------
-# Labels and segments
-
-
 # ---------------------------------------------------------------------------------------------------------
 # Phoneme models
 
