@@ -19,7 +19,7 @@ tracking:
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
   speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a phone trajectory model trained on its example weights: demo held-out lip error 0.85 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
-  speech_model: phone_window  # corpus_animation's phones-to-weights model: phone_window (ridge regression from the phones in a window around each frame, window mmm.trajectory.window_s) or phonemes (the paper's trajectory model, settings mmm.trajectory). GRID s1's corpus test takes, inner-lip gap against the detector: 0.81 against 0.74
+  speech_model: auto  # corpus_animation's phones-to-weights model: phone_window (ridge regression from the phones in a window of mmm.trajectory.window_s around each frame), phonemes (the paper's trajectory model, settings mmm.trajectory), or auto: whichever is nearer the corpus's own test sentences (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74; demo: phonemes)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
@@ -63,7 +63,7 @@ mmm:
     train_variances: true           # train the phone variances along with the smoothness
     iterations: 100                 # L-BFGS iterations of the training
     variance_pull: 0.01             # pull of the trained variances towards their sample values
-    model: phonemes                 # the mouth video's model: phonemes (this section's trajectory model, the paper's) or phone_window (see meshik.speech_model); demo corpus test NRMSE 0.80 against 0.84
+    model: auto                     # the mouth video's model, as meshik.speech_model: phonemes (this section's trajectories), phone_window or auto (corpus test error: GRID s1 0.53 against 0.65, phone_window; demo 0.77 against 0.83, phonemes)
     window_s: 0.36                  # phone_window: the phones read this far either side of each frame, seconds
     means_pull: 3                   # phone targets refitted through the trained smoother on the training sentences, held near the sample means by this weight in frames (null: the sample means, as in the paper)
 

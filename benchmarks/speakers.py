@@ -44,7 +44,7 @@ FINISHED = "finished.json"
 HIGHER, LOWER, NEAR_ZERO = "higher", "lower", "near_zero"
 DIRECTIONS = (
     (r"lag_frames(_max_abs)?$|drift", NEAR_ZERO),
-    (r"(^|_)(frames|closures|count|boundaries|width|height|width_px|height_px|smoothness_median)$", None),
+    (r"(^|_)(frames|closures|count|boundaries|width|height|width_px|height_px|smoothness_median|ridge|chosen)$", None),
     (r"(gap|threshold)_px$", None),
     (r"psnr|ssim|correlation|closures_closed_fraction|within_\d+ms", HIGHER),
     (r"error|residual|nrmse|over_better_baseline", LOWER),

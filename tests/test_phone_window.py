@@ -44,6 +44,10 @@ def test_it_learns_anticipation_the_phoneme_trajectories_miss_and_keeps_them_in_
     assert np.abs(model.predict(labels[a:b]) - parameters[a:b]).max() < 0.15
     # the phoneme models stay in the file, for the viseme-lookup baseline and as the other model
     assert "phoneme_means" in arrays and str(arrays["model"]) == "phone_window"
+    # auto measures both on the corpus's test sentences and keeps the phone window here
+    chosen, auto = synthesis.train_speech_model(parameters, labels, dataclasses.replace(settings, model="auto"), fps=FPS)
+    assert str(chosen["model"]) == "phone_window" and auto["phone_window_chosen"] == 1.0
+    assert auto["test_error_phone_window"] < auto["test_error_phonemes"]
 
 
 def test_another_frame_rate_reads_the_same_window_in_seconds():
@@ -82,7 +86,8 @@ def test_the_ridge_is_chosen_on_the_tuning_sentences_without_their_offsets():
 
 def test_a_model_file_of_unknown_kind_or_without_its_arrays_is_refused(tmp_path):
     labels, parameters = corpus(sentences=10)
-    arrays, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(iterations=0), fps=FPS)
+    arrays, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(iterations=0, model="phonemes"),
+                                             fps=FPS)
     assert str(arrays["model"]) == "phonemes"
     with pytest.raises(InputError, match=r"model\.npz.*unknown kind 'lstm'.*train the speech model again"):
         read_speech_model(arrays | {"model": np.array("lstm")}, tmp_path / "model.npz")

@@ -107,7 +107,7 @@ class TrajectorySettings:
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = 3
-    model: str = "phonemes"
+    model: str = "auto"
     window_s: float = 0.36
 
     # keys of the config section that are not settings of this object

@@ -14,9 +14,10 @@ the frame lies. This model learns all three from the corpus, as a linear map:
 - A phone the corpus never shows takes the most frequent seen phone of its class (`talkmesh.mmm.phones`), then
   silence, with a log message naming it.
 
-On the corpus's own test sentences it follows the corpus better than the trajectory model: GRID speaker s1's
-example weights (inner-lip gap against the landmark detector on his video, 10 test takes) 0.80 against 0.74,
-and every figure in ``results/metrics/`` says how it does on a run's corpus.
+On a real speaker's corpus it follows the corpus's own test sentences better than the trajectory model (GRID
+speaker s1's 10 test takes: the meshes' inner-lip gap against the landmark detector on his video correlates 0.81
+against 0.74); on the studio's synthetic speaker, animated by phone targets and a smoothing, it does not, and
+``auto`` keeps the better of the two per corpus (`talkmesh.mmm.synthesis.train_speech_model`).
 """
 import dataclasses
 import logging
@@ -31,7 +32,8 @@ log = logging.getLogger("talkmesh")
 
 MODELS = ("phonemes", "phone_window")
 """The phone-to-parameters models a speech model file can hold: the paper's phoneme trajectories (always
-stored: the viseme-lookup baseline uses their means) and this module's."""
+stored: the viseme-lookup baseline uses their means) and this module's. A setting may also say ``auto``: both
+are trained and the one nearer the corpus's own test sentences is kept (`talkmesh.mmm.synthesis.train_speech_model`)."""
 
 RIDGE_GRID = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 """Ridge weights tried, in frames (the weight of the penalty on the coefficients against the squared error)."""
@@ -139,9 +141,35 @@ class PhoneWindowModel:
                    ridge=float(arrays[f"{prefix}ridge"]), fps=float(arrays[f"{prefix}fps"]))
 
 
-def _centred(error):
-    """A sentence's error without its mean over the sentence's frames. (T, q)"""
-    return error - error.mean(0)
+def sentence_error(model, parameters, labels, spans, train_spans, projection=None):
+    """How far a model's synthesis of some corpus sentences is from their parameters, in the units the phone-window
+    model is tuned in: the RMS of ``(synthesized - analysed) @ projection`` without each sentence's mean error, over
+    the RMS spread of the projected training frames.
+
+    Parameters
+    ----------
+    model : PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
+        Anything with ``predict(labels)`` at the corpus's frame rate.
+    parameters : (T, d) float
+    labels : (T,) str
+    spans, train_spans : list of (start, stop)
+        The sentences measured, and the training ones (for the spread).
+    projection : (d, q) float, optional
+        As for :func:`fit_phone_window` (default each dimension over its training standard deviation).
+
+    Returns
+    -------
+    float
+    """
+    parameters = np.asarray(parameters, np.float64)
+    targets = np.concatenate([parameters[a:b] for a, b in train_spans])
+    projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
+    spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
+    squared = 0.0
+    for a, b in spans:
+        error = (model.predict(labels[a:b]) - parameters[a:b]) @ projection
+        squared += float(np.sum((error - error.mean(0)) ** 2))
+    return float(np.sqrt(squared / (sum(b - a for a, b in spans) * projection.shape[1])) / spread)
 
 
 def window_offsets(window_s, fps):
@@ -200,18 +228,13 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
     shell.feature_mean, shell.output_mean = features.mean(0), targets.mean(0)
     centred = features - shell.feature_mean
     gram, cross = centred.T @ centred, centred.T @ (targets - shell.output_mean)
-    projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
-    spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
     candidates, errors = [], {}
     for ridge in (ridges if tune_spans else ridges[:1]):
         model = dataclasses.replace(shell, ridge=float(ridge),
                                     coefficients=np.linalg.solve(gram + ridge * np.eye(len(gram)), cross))
         candidates.append(model)
         if tune_spans:
-            squared = [np.sum(_centred((model.predict(labels[a:b], fps) - parameters[a:b]) @ projection) ** 2)
-                       for a, b in tune_spans]
-            count = sum(b - a for a, b in tune_spans) * projection.shape[1]
-            errors[float(ridge)] = float(np.sqrt(np.sum(squared) / count) / spread)
+            errors[float(ridge)] = sentence_error(model, parameters, labels, tune_spans, spans, projection)
     best = min(candidates, key=lambda model: errors.get(model.ridge, 0.0))
     log.info(f"phone-window model: {len(phones)} phones, {len(shell.offsets_s)} offsets, ridge {best.ridge:g}"
              + (f" (tuning NRMSE {errors[best.ridge]:.4f})" if errors else ""))

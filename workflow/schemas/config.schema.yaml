@@ -51,7 +51,7 @@ properties:
     properties:
       space: {enum: [linear, nonlinear], default: linear}
       speech_from: {enum: [corpus_animation, face_video], default: corpus_animation}
-      speech_model: {enum: [phone_window, phonemes], default: phone_window}
+      speech_model: {enum: [auto, phone_window, phonemes], default: auto}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
       weight_bounds:
         <<: &weight_bounds
@@ -136,7 +136,7 @@ properties:
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: 3}
-          model: {enum: [phonemes, phone_window], default: phonemes}
+          model: {enum: [auto, phonemes, phone_window], default: auto}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
   export:
     type: object
