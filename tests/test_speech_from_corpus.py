@@ -12,6 +12,7 @@ from talkmesh.meshik.animate import blend_examples
 from talkmesh.meshik.speech import (
     blend_meshes,
     read_speech_model,
+    speech_weights,
     synthesize_weights,
     upper_face_examples,
     with_background_upper_face,
@@ -126,3 +127,21 @@ def test_the_eyes_and_brows_blink_as_the_corpus_frames_behind_the_face_video(rig
     assert mixed[:, blink].max() == 1.0  # the silence starts at frame 20: its blink at 22-24 is behind frames 2-4
     lower = ~upper_face_examples(prepared)
     np.testing.assert_array_equal(mixed[:, lower], speech_weights[:, lower])
+
+
+def test_speech_weights_stay_within_what_the_corpus_animation_gave_each_example(trained):
+    folder, _ = trained
+    model = trained_models(folder)
+    labels = ["SIL"] * 4 + ["AA"] * 3 + ["M"] * 2 + ["UW"] * 3 + ["SIL"] * 4  # short phones: the model overshoots
+    rng = np.random.default_rng(3)
+    vertices = rng.normal(size=(4, 6, 3))
+    prepared = {"vertices": vertices, "handles": np.arange(6).repeat(8), "reference": 0}
+    corpus_labels, corpus_weights = corpus()
+    corpus_weights = np.clip(corpus_weights, 0.0, 0.8)  # as a bounded solve gives them, one example held lower
+    free = synthesize_weights(model, labels, 4)
+    bounded = speech_weights(prepared, model, labels, corpus_weights, corpus_labels)
+    low, high = corpus_weights.min(axis=0), corpus_weights.max(axis=0)
+    assert ((free < low) | (free > high)).any()  # without the hold some frame leaves the range
+    assert (bounded >= low).all() and (bounded <= high).all()
+    inside = (free >= low) & (free <= high)
+    np.testing.assert_array_equal(bounded[inside], free[inside])  # and nothing else moves
