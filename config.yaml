@@ -18,7 +18,7 @@ tracking:
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
-  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a phone trajectory model trained on its example weights: demo held-out lip error 0.85 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
+  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a speech model trained on its example weights: demo held-out lip error 0.84 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
   speech_model: auto  # corpus_animation's phones-to-weights model: phone_window (ridge regression from the phones in a window of mmm.trajectory.window_s around each frame), phonemes (the paper's trajectory model, settings mmm.trajectory), or auto: whichever is nearer the corpus's own test sentences (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74; demo: phonemes)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
