@@ -19,7 +19,7 @@ tracking:
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
   speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a speech model trained on its example weights: demo held-out lip error 0.84 % against 1.31 %) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
-  speech_model: auto  # corpus_animation's phones-to-weights model: phone_window (ridge regression from the phones in a window of mmm.trajectory.window_s around each frame), phonemes (the paper's trajectory model, settings mmm.trajectory), or auto: whichever is nearer the corpus's own test sentences (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74; demo: phonemes)
+  speech_trajectory: {means_pull: 3}  # the speech model of the corpus animation's example weights takes mmm.trajectory, then these: its targets refitted through the smoother (demo held-out lip error 0.84 % against 0.90 % with the sample means); its model is mmm.trajectory.model's choice, on its own corpus (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74 on the corpus's test takes; demo: phonemes)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
@@ -63,9 +63,9 @@ mmm:
     train_variances: true           # train the phone variances along with the smoothness
     iterations: 100                 # L-BFGS iterations of the training
     variance_pull: 0.01             # pull of the trained variances towards their sample values
-    model: auto                     # the mouth video's model, as meshik.speech_model: phonemes (this section's trajectories), phone_window or auto (corpus test error: GRID s1 0.53 against 0.65, phone_window; demo 0.77 against 0.83, phonemes)
+    model: auto                     # phones to parameters (the speech model takes it too): phonemes (this section's trajectories, the paper's), phone_window (ridge regression from the phones within window_s of each frame) or auto, whichever is nearer the corpus's own test sentences (MMM: GRID s1 0.53 against 0.65, phone_window; demo 0.77 against 0.83, phonemes)
     window_s: 0.36                  # phone_window: the phones read this far either side of each frame, seconds
-    means_pull: 3                   # phone targets refitted through the trained smoother on the training sentences, held near the sample means by this weight in frames (null: the sample means, as in the paper)
+    means_pull: null                # the mouth video's phone targets are the sample means, as in the paper; a number refits them through the trained smoother on the training sentences, held near the sample means by this weight in frames. Refitted (3), a 45 s corpus loses /p b m/ closures (studio seed 1, corpus test sentences 3 of 6 closed, 6 of 6 with the sample means; held-out 9/18 against 18/18; seed 0 closes 17/17 either way)
 
 export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)
   usd: true          # animation.usdc: the meshes as time-sampled points, with the audio

@@ -106,7 +106,7 @@ class TrajectorySettings:
     train_variances: bool = True
     iterations: int = 100
     variance_pull: float = 0.01
-    means_pull: float | None = 3
+    means_pull: float | None = None
     model: str = "auto"
     window_s: float = 0.36
 
@@ -142,7 +142,7 @@ class MeshikSettings:
 
     # keys of the config section that are not settings of this object: where speech meshes come from, and the
     # overrides of drive videos and of the corpus animation
-    OTHER_KEYS = ("speech_from", "speech_model", "drive", "corpus")
+    OTHER_KEYS = ("speech_from", "speech_trajectory", "drive", "corpus")
 
     @classmethod
     def from_config(cls, config, kind):

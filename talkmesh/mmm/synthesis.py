@@ -256,7 +256,7 @@ def train_weights(weights_path, labels_path, out_path, settings=None, examples_p
     labels_path : str or Path
         The corpus frame phones (T rows).
     settings : talkmesh.core.settings.TrajectorySettings, optional
-        As for :func:`train` (the ``mmm.trajectory`` settings, with ``model`` from ``meshik.speech_model``).
+        As for :func:`train` (the ``mmm.trajectory`` settings with the ``meshik.speech_trajectory`` overrides).
     examples_path : str or Path, optional
         The prepared examples (``results/meshik/examples.npz``): the phone-window model's ridge is then chosen
         by the error of the feature vertices the weights move, not of the weights themselves (many examples

@@ -178,8 +178,8 @@ rule meshik_corpus:
 
 
 rule speech_train:
-    """The speech model of the corpus animation's example weights (meshik.speech_model): the phone-window
-    regression, or per-phoneme Gaussians with the MMM trajectory model's settings (mmm.trajectory)."""
+    """The speech model of the corpus animation's example weights: the MMM's (mmm.trajectory, then the
+    meshik.speech_trajectory overrides), the phone-window regression or the phoneme trajectories, trained on it."""
     input:
         weights="results/corpus/weights.npz",
         labels="results/corpus/frame_phones.tsv",
@@ -189,8 +189,7 @@ rule speech_train:
         metrics="results/metrics/speech_trajectory.json",
     params:
         code=library_code("speech_train.py"),
-        trajectory={key: value for key, value in config["mmm"]["trajectory"].items() if key != "model"},
-        speech_model=config["meshik"]["speech_model"],
+        trajectory=config["mmm"]["trajectory"] | config["meshik"]["speech_trajectory"],
     conda:
         "../envs/talkmesh.yaml"
     log:

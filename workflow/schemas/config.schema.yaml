@@ -51,7 +51,22 @@ properties:
     properties:
       space: {enum: [linear, nonlinear], default: linear}
       speech_from: {enum: [corpus_animation, face_video], default: corpus_animation}
-      speech_model: {enum: [auto, phone_window, phonemes], default: auto}
+      speech_trajectory:
+        type: object
+        additionalProperties: false
+        default: {means_pull: 3}
+        properties:
+          order: {enum: [1, 2]}
+          core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
+          prior_frames: {type: number, minimum: 0}
+          closure_weight: {type: number, exclusiveMinimum: 0}
+          per_dimension_smoothness: {type: boolean}
+          train_variances: {type: boolean}
+          iterations: {type: integer, minimum: 0, maximum: 10000}
+          variance_pull: {type: number, minimum: 0}
+          means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
+          model: {enum: [auto, phonemes, phone_window]}
+          window_s: {type: number, exclusiveMinimum: 0, maximum: 2}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
       weight_bounds:
         <<: &weight_bounds
@@ -135,7 +150,7 @@ properties:
           train_variances: {type: boolean, default: true}
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
-          means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: 3}
+          means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
           model: {enum: [auto, phonemes, phone_window], default: auto}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
   export:

@@ -5,7 +5,7 @@ from talkmesh.mmm.synthesis import train_weights
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
-    settings = TrajectorySettings(**snakemake.params.trajectory, model=snakemake.params.speech_model)
+    settings = TrajectorySettings(**snakemake.params.trajectory)
     figures = train_weights(snakemake.input.weights, snakemake.input.labels, snakemake.output.model,
                             settings=settings, examples_path=snakemake.input.examples)
     write_json(snakemake.output.metrics, figures)
