@@ -3,6 +3,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers.phone_corpus import smoothed_phone_corpus
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
@@ -16,17 +17,7 @@ TARGETS = {"SIL": [0.0, 0.0], "M": [-1.0, 0.2], "AA": [2.0, 0.0], "IY": [0.8, 1.
 def corpus(seed=0, sentences=40, lead=3):
     """Frame phones and two parameters in which the mouth moves ``lead`` frames before the phone (anticipation,
     which no per-phone target shows), smoothed over 3 frames, plus noise; sentences apart by 12 silent frames."""
-    rng = np.random.default_rng(seed)
-    spoken = [phone for phone in TARGETS if phone != "SIL"]
-    labels = []
-    for _ in range(sentences):
-        labels += ["SIL"] * 12 + [spoken[i] for i in rng.integers(0, len(spoken), 8) for _ in range(rng.integers(3, 9))]
-    labels += ["SIL"] * 12
-    raw = np.array([TARGETS[label] for label in labels])
-    ahead = np.concatenate([raw[lead:], np.repeat(raw[-1:], lead, axis=0)])
-    kernel = np.ones(3) / 3
-    smooth = np.stack([np.convolve(np.pad(ahead[:, k], 1, mode="edge"), kernel, "valid") for k in range(2)], 1)
-    return np.array(labels), smooth + rng.normal(scale=0.02, size=smooth.shape)
+    return smoothed_phone_corpus(TARGETS, seed, sentences, noise=0.02, lead=lead)
 
 
 def test_it_learns_anticipation_the_phoneme_trajectories_miss_and_keeps_them_in_the_file(tmp_path):

@@ -3,6 +3,7 @@ trained on the corpus frames' weights, synthesized for new phones and blended in
 import numpy as np
 import pytest
 from helpers.meshes import prepared_rig
+from helpers.phone_corpus import smoothed_phone_corpus
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.ply import read_ply
@@ -33,16 +34,7 @@ def write_labels(path, labels):
 def corpus(seed=0, sentences=15):
     """Frame phones and example weights: targets blended by a 3-frame moving average (coarticulation) + noise,
     sentences apart by 12 silent frames."""
-    rng = np.random.default_rng(seed)
-    phones = [phone for phone in TARGETS if phone != "SIL"]
-    labels = []
-    for _ in range(sentences):
-        labels += ["SIL"] * 12 + [phones[i] for i in rng.integers(0, len(phones), 8) for _ in range(rng.integers(3, 9))]
-    labels += ["SIL"] * 12
-    raw = np.array([TARGETS[label] for label in labels])
-    kernel = np.ones(3) / 3
-    weights = np.stack([np.convolve(np.pad(raw[:, k], 1, mode="edge"), kernel, "valid") for k in range(4)], 1)
-    return np.array(labels), weights + rng.normal(scale=0.01, size=weights.shape)
+    return smoothed_phone_corpus(TARGETS, seed, sentences, noise=0.01)
 
 
 def trained_models(folder):

@@ -25,7 +25,7 @@ import logging
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.mmm.phones import SILENCE, phone_class
+from talkmesh.mmm.phones import SILENCE, normalized, phone_class
 from talkmesh.mmm.trajectory import PhonemeModels
 
 log = logging.getLogger("talkmesh")
@@ -37,10 +37,6 @@ are trained and the one nearer the corpus's own test sentences is kept (`talkmes
 
 RIDGE_GRID = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 """Ridge weights tried, in frames (the weight of the penalty on the coefficients against the squared error)."""
-
-
-def _normalized(label):
-    return str(label).rstrip("012").upper()
 
 
 @dataclasses.dataclass
@@ -84,7 +80,7 @@ class PhoneWindowModel:
         index = {phone: i for i, phone in enumerate(self.phones)}
         out = np.empty(len(labels), np.int64)
         for position, label in enumerate(labels):
-            phone = _normalized(label)
+            phone = normalized(label)
             if phone not in index:
                 index[phone] = self._substitute(phone)
                 if phone not in reported:
@@ -212,7 +208,7 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
         projected parameters) over the RMS spread of the projected training frames.
     """
     parameters = np.asarray(parameters, np.float64)
-    labels = np.array([_normalized(label) for label in labels])
+    labels = np.array([normalized(label) for label in labels])
     if len(parameters) != len(labels):
         raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
     if not spans:

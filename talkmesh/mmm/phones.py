@@ -26,9 +26,14 @@ PHONEME_CLASSES = {
 PHONE_CLASS = {phone: name for name, phones in PHONEME_CLASSES.items() for phone in phones}
 
 
+def normalized(label):
+    """An ARPAbet label without its stress digit, upper case (``"aa1"`` -> ``"AA"``)."""
+    return str(label).rstrip("012").upper()
+
+
 def phone_class(phone):
     """The class of an ARPAbet phone (stress digits ignored); ``None`` for an unknown label."""
-    return PHONE_CLASS.get(str(phone).rstrip("012").upper())
+    return PHONE_CLASS.get(normalized(phone))
 
 
 

@@ -27,7 +27,7 @@ from scipy.linalg import solveh_banded
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
-from talkmesh.mmm.phones import SILENCE, durations, phone_class, segments
+from talkmesh.mmm.phones import SILENCE, durations, normalized, phone_class, segments
 
 log = logging.getLogger("talkmesh")
 
@@ -94,7 +94,7 @@ class PhonemeModels:
 
     def lookup(self, phone):
         """``(mean (d,), variance (d,), source)`` for a phone, backing off to its class, then silence."""
-        phone = str(phone).rstrip("012").upper()
+        phone = normalized(phone)
         if phone in self.phones:
             index = self.phones.index(phone)
             return self.means[index], self.variances[index], phone
@@ -124,11 +124,11 @@ class PhonemeModels:
         for label, start, stop in segments(labels):
             mean, variance, source = self.lookup(label)
             means[start:stop], variances[start:stop] = mean, variance
-            normalized = str(label).rstrip("012").upper()
-            if normalized in self.phones:
-                phone_index[start:stop] = self.phones.index(normalized)
-            elif normalized not in reported:
-                reported.add(normalized)
+            phone = normalized(label)
+            if phone in self.phones:
+                phone_index[start:stop] = self.phones.index(phone)
+            elif phone not in reported:
+                reported.add(phone)
                 log.warning(f"phoneme {str(label)!r} was never seen in the corpus: using the model of {source}")
         return means, variances, phone_index
 
@@ -203,7 +203,7 @@ def fit_phoneme_models(parameters, labels, variance_floor=1e-3, smoothness=1.0, 
     PhonemeModels
     """
     parameters = np.asarray(parameters, np.float64)
-    labels = np.array([str(label).rstrip("012").upper() for label in labels])
+    labels = np.array([normalized(label) for label in labels])
     if len(parameters) != len(labels):
         raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
     if len(parameters) == 0:

@@ -33,7 +33,7 @@ from talkmesh.corpus import homography as homography_fit
 from talkmesh.io.video import VideoReader
 from talkmesh.mmm import morphable
 from talkmesh.mmm import warp as mmm
-from talkmesh.mmm.phones import phone_class
+from talkmesh.mmm.phones import normalized, phone_class
 from talkmesh.mmm.trajectory import segment_cores
 
 LIP_POINTS = OUTER_LIP + INNER_LIP
@@ -203,7 +203,7 @@ def mouth_width_px(points):
 
 def closure_segments(frame_phones):
     """Half-open frame ranges ``(start, stop)`` of the /p b m/ phones of a per-frame phone sequence."""
-    labels = [str(label).rstrip("012").upper() for label in frame_phones]
+    labels = [normalized(label) for label in frame_phones]
     runs, start = [], 0
     for index in range(1, len(labels) + 1):
         if index == len(labels) or labels[index] != labels[start]:
@@ -247,7 +247,7 @@ def closure_and_open_frames(frame_phones):
     -------
     closed, opened : (T,) bool
     """
-    labels = [str(label).rstrip("012").upper() for label in frame_phones]
+    labels = [normalized(label) for label in frame_phones]
     core = segment_cores(labels, CORE_FRACTION)
     classes = np.array([phone_class(label) or "" for label in labels])
     return core & (classes == "bilabial"), core & (classes == "open_vowel")
