@@ -366,3 +366,35 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
     lowered[middle] += linear @ (0.0, 3.0)
     _, places = prior.along_outer_lip(lowered)
     np.testing.assert_allclose(places[row], lowered[middle], atol=1e-6)
+
+
+def test_a_point_lost_far_from_its_place_is_found_again_where_the_detector_puts_it(studio_take):
+    frames, truth = studio_take
+    settings = point_sets.TrackerSettings()
+    stepper = tracker._Stepper(settings, (640, 480))
+    gray = [cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) for frame in frames]
+    first, later = stepper.frame(gray[0]), stepper.frame(gray[30])
+    template = (stepper.template(first, truth[0]), np.tile(np.eye(2), (48, 1, 1)))
+    check = tracker._detector_check(gray[0], truth[0], settings)
+    assert check is not None and np.isclose(check.limit, 0.15 * landmarks.interocular_px(truth[0]))
+    # the track as it was: every point right but the left mouth corner, collapsed 40 px into the mouth
+    corner = FEATURE_INDEX["lip_outer_left_corner"]
+    estimate, flags = truth[30].copy(), np.full(48, point_sets.REFINED, np.uint8)
+    estimate[corner] -= (40.0, 0.0)
+    stepper.recover(gray[30], later, template, check, estimate, flags)
+    error = np.linalg.norm(estimate - truth[30], axis=1)
+    print(f"the corner {error[corner]:.2f} px from its true place after recovery")
+    assert error[corner] < 2.0  # measured 0.40 px: aligned with the keyframe again from the detector's place
+    assert flags[corner] & point_sets.RECOVERED
+    others = np.arange(48) != corner
+    assert not (flags[others] & point_sets.RECOVERED).any()  # the detector's error is well inside its tolerance
+    np.testing.assert_array_equal(estimate[others], truth[30][others])
+
+
+def test_without_a_face_or_with_recovery_turned_off_the_detector_check_stands_aside(sequence, studio_take):
+    frames, truth = sequence
+    assert tracker._detector_check(cv2.cvtColor(frames[0], cv2.COLOR_BGR2GRAY), truth[0],
+                                   point_sets.TrackerSettings()) is None
+    face_frames, face_truth = studio_take
+    off = point_sets.TrackerSettings(recovery_interval=0)
+    assert tracker._detector_check(cv2.cvtColor(face_frames[0], cv2.COLOR_BGR2GRAY), face_truth[0], off) is None

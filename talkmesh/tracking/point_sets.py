@@ -19,7 +19,9 @@ REFINED = 2    # aligned with the keyframe's appearance (drift control)
 DENSE = 4      # Lucas-Kanade failed or missed the forward-backward check; the dense flow was used
 LOST = 8       # the dense flow failed its round trip too, or the patch has no texture: position unreliable
 PRIOR = 16     # the position broke a mouth shape prior and no alignment was found near the prior's place
-FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost", PRIOR: "prior"}
+RECOVERED = 32  # the landmark detector found the point far from its track, which restarted there
+FLAG_NAMES = {KEYFRAME: "keyframe", REFINED: "refined", DENSE: "dense", LOST: "lost", PRIOR: "prior",
+              RECOVERED: "recovered"}
 
 # Points on a motion boundary (x sign, y sign; image y down) are aligned with the keyframe on their own side
 # only. The inner lip contour lies between a lip and the mouth cavity, teeth or tongue, which move
@@ -157,6 +159,8 @@ class TrackerSettings:
     unconfirmed_corner_factor: float = 0.0
     outer_lip_spacing: float = 1.0
     lid_windows: bool = True
+    recovery_interval: int = 5
+    recovery_tolerance: float = 0.15
 
 
 

@@ -87,6 +87,7 @@ from talkmesh.tracking.point_sets import (
     PAIRED_LIDS,
     POINT_COUNT,
     PRIOR,
+    RECOVERED,
     REFINED,
     SUPPORTS,
     TrackerSettings,
@@ -94,6 +95,7 @@ from talkmesh.tracking.point_sets import (
     check_corrections,
     check_points,
 )
+from talkmesh.tracking.recovery import DetectorCheck
 from talkmesh.tracking.windows import _sample_image, _Template
 
 # --- input ----------------------------------------------------------------------------------------------
@@ -324,12 +326,12 @@ class _Stepper:
         """Align the points ``rows`` (r,) that lie more than ``limit`` px (scalar or (r,)) from their prior
         ``places`` (r, 2) again, from those places; keep an alignment that passes the usual tests and stays
         within ``limit``, else move the point to its place, flagged PRIOR. A limit of 0 puts the point at its
-        place without trying."""
+        place without trying. Returns the rows found too far (r',)."""
         s = self.s
         limit = np.broadcast_to(limit, rows.shape)
         broken = np.linalg.norm(estimate[rows] - places, axis=1) > limit
         if not broken.any():
-            return
+            return rows[:0]
         rows, places, limit = rows[broken], places[broken], limit[broken]
         good = np.zeros(len(rows), bool)
         retried, retried_affine = places.copy(), affine[rows]
@@ -345,6 +347,19 @@ class _Stepper:
         affine[rows[good]] = retried_affine[good]
         flags[rows[good]] = (flags[rows[good]] & ~np.uint8(LOST)) | REFINED
         flags[rows[~good]] = (flags[rows[~good]] & ~np.uint8(REFINED)) | PRIOR
+        return rows
+
+    def recover(self, gray, current, template, check, estimate, flags):
+        """Points the landmark detector finds lost (:class:`talkmesh.tracking.recovery.DetectorCheck`, more than
+        its ``limit`` from its places) are aligned with the keyframe again from its places, or put there, and
+        flagged RECOVERED. ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        keyframe, affine = template
+        head = list(HEAD_POINTS)
+        places = check.places(gray, estimate, _similarity(keyframe.points[head], estimate[head]))
+        if places is not None:
+            rows = self.realign(current, keyframe, affine, estimate, flags, np.arange(len(estimate)), places,
+                                check.limit)
+            flags[rows] |= RECOVERED
 
 
 def _supported_starts(keyframe_points, estimate, supports=SUPPORTS):
@@ -535,7 +550,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
 
     progress = Progress("track", total or 0)
     points_out, flags_out, error_out = [], [], []
-    stepper = watch = None
+    stepper = watch = check = None
     previous = template = None
     points = None
     span = []  # grayscale frames since the last keyframe, kept only while a later keyframe exists
@@ -559,6 +574,8 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
             watch.check(index, points, flags)
         else:
             points, flags, error = stepper.step(previous, current, points, template)
+            if check is not None and index % settings.recovery_interval == 0:
+                stepper.recover(gray, current, template, check, points, flags)
             if next_key is None:
                 watch.check(index, points, flags)
             else:  # a later keyframe's backward pass can still recover these frames
@@ -577,6 +594,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
                 span = []
         if index in keys:
             template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
+            check = _detector_check(gray, points, settings)
         previous = current
         progress.update()
     progress.close()
@@ -594,6 +612,14 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
     return result
 
 
+def _detector_check(gray, points, settings):
+    """The landmark detector's check on the points tracked from this keyframe, or None (turned off, or no face
+    found around them)."""
+    if not settings.recovery_interval:
+        return None
+    return DetectorCheck.at_keyframe(gray, points, settings.recovery_tolerance)
+
+
 def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, error_out):
     """Track back from keyframe ``start + len(span) - 1`` through ``span`` and blend with the forward track.
 
@@ -606,11 +632,14 @@ def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, 
     current = stepper.frame(span[-1])
     points = keys[stop].copy()
     template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
+    check = _detector_check(span[-1], points, stepper.s)
     length = stop - start
     for frame in range(stop - 1, start, -1):
         following = current
         current = stepper.frame(span[frame - start])
         points, flags, error = stepper.step(following, current, points, template)
+        if check is not None and frame % stepper.s.recovery_interval == 0:
+            stepper.recover(span[frame - start], current, template, check, points, flags)
         points, flags = watch.clamp(points, flags)
         forward_lost = (flags_out[frame] & LOST) != 0
         backward_lost = (flags & LOST) != 0
