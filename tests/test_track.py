@@ -294,8 +294,15 @@ def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
     rows, places, limits = prior.inner(moved, refined, 2.0)
     assert sorted(rows.tolist()) == [31, 32, 33, 35, 36, 37]
     np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # the true layout keeps every prior
-    rows, places = prior.corners(moved)
+    rows, places = prior.corners(moved, refined)
     np.testing.assert_allclose(places, moved[rows], atol=1e-6)
+    # a corner its alignment did not confirm follows the rest of the outer lip: under the head's motion alone,
+    # to where it is
+    unconfirmed = refined.copy()
+    unconfirmed[list(rows)] = False
+    turned = keyframe_points @ linear.T + (6.0, -4.0)
+    rows, places = tracker._ShapePrior(keyframe_points, turned, 0.025).corners(turned, unconfirmed)
+    np.testing.assert_allclose(places, turned[rows], atol=1e-6)
     assert np.isclose(prior.limit, 0.025 * 1.02 * 108)  # the mouth is 108 px wide at the keyframe
     np.testing.assert_allclose(limits, prior.limit)
     # the tracker showed the lips apart while they are sealed: the lower inner middle 12 px below its lip

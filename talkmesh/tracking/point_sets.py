@@ -44,13 +44,15 @@ BOUNDARY_SIDES = {
 # whole outer contour). The better-correlating alignment wins.
 _UPPER_LIP = (*range(18, 25),)
 _LOWER_LIP = (*range(24, 30), 18, FEATURE_INDEX["below_lower_lip"])
+# Each outer corner with the rest of the outer lip: where that lip's motion since the keyframe (an affine fit) carries it.
+CORNER_SUPPORTS = tuple(((corner,), tuple(i for i in OUTER_LIP if i not in MOUTH_CORNERS)) for corner in MOUTH_CORNERS)
 SUPPORTS = (
     ((FEATURE_INDEX["lip_inner_upper_1"], FEATURE_INDEX["lip_inner_upper_middle"],
       FEATURE_INDEX["lip_inner_upper_3"]), _UPPER_LIP),
     ((FEATURE_INDEX["lip_inner_lower_3"], FEATURE_INDEX["lip_inner_lower_middle"],
       FEATURE_INDEX["lip_inner_lower_1"]), _LOWER_LIP),
     ((FEATURE_INDEX["lip_inner_right_corner"], FEATURE_INDEX["lip_inner_left_corner"]), OUTER_LIP),
-    *(((corner,), tuple(i for i in OUTER_LIP if i not in MOUTH_CORNERS)) for corner in MOUTH_CORNERS),
+    *CORNER_SUPPORTS,
     *(((point,), tuple(i for i in range(38, 47) if i != point)) for point in range(38, 47)),
     ((FEATURE_INDEX["right_eye_top"], FEATURE_INDEX["right_eye_bottom"]), (0, 2, 8, 9, 10)),
     ((FEATURE_INDEX["left_eye_top"], FEATURE_INDEX["left_eye_bottom"]), (4, 6, 11, 12, 13)),

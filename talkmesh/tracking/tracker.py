@@ -76,6 +76,7 @@ from talkmesh.tracking.point_sets import (
     _CORRECTIONS_FIX,
     BOUNDARY_SIDES,
     CORNER_PAIRS,
+    CORNER_SUPPORTS,
     DENSE,
     EYELIDS,
     HEAD_POINTS,
@@ -316,8 +317,9 @@ class _Stepper:
             rows, places = prior.along_outer_lip(estimate)
             self.realign(current, keyframe, affine, estimate, flags, rows, places,
                          self.s.outer_lip_spacing * prior.limit)
-        rows, places = prior.corners(estimate)
-        limits = prior.limit * np.where((flags[rows] & REFINED) != 0, 1.0, self.s.unconfirmed_corner_factor)
+        confirmed = (flags & REFINED) != 0
+        rows, places = prior.corners(estimate, confirmed)
+        limits = prior.limit * np.where(confirmed[rows], 1.0, self.s.unconfirmed_corner_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
         rows, places, limits = prior.inner(estimate, (flags & REFINED) != 0, self.s.unconfirmed_shape_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
@@ -412,11 +414,21 @@ class _ShapePrior:
         along /= max(np.linalg.norm(along), 1e-12)
         return rows, estimate[rows] + ((carried - estimate[rows]) @ along)[:, None] * along
 
-    def corners(self, estimate):
-        """Outer corners from the inner corners (:data:`CORNER_PAIRS`): (rows (2,), places (2, 2))."""
+    def corners(self, estimate, confirmed):
+        """Outer corners from the inner corners (:data:`CORNER_PAIRS`) where their own alignment ``confirmed``
+        (48,) bool them in this frame, else where the rest of the outer lip carries them
+        (:data:`CORNER_SUPPORTS`): (rows (2,), places (2, 2)).
+
+        An unconfirmed corner is one whose window no longer looks like the keyframe's (an open mouth); the
+        inner corner, on the lips' motion boundary, then errs outwards with it. In those frames of the studio
+        corpora (seeds 0-5), the outer lip's affine fit put the corner 0.8-1.8 px from the truth, the inner
+        corner's offset 0.6-7.4 px (speaker 5's left corner)."""
         rows = np.array([outer for outer, _ in CORNER_PAIRS])
         anchors = np.array([[inner] for _, inner in CORNER_PAIRS])
-        return rows, self.carried(anchors, np.ones(anchors.shape), rows, estimate)
+        from_inner = self.carried(anchors, np.ones(anchors.shape), rows, estimate)
+        carried = dict(zip(*_supported_starts(self.keyframe, estimate, CORNER_SUPPORTS)))
+        from_lip = np.array([carried[row] for row in rows])
+        return rows, np.where(confirmed[rows][:, None], from_inner, from_lip)
 
     def inner(self, estimate, refined, unconfirmed):
         """Inner lip points (corners left out) moved across their lip to their keyframe offset from its outer
