@@ -32,9 +32,15 @@ meshik:
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
     constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
-    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0}  # where the lips meet, out of sight: a video cannot place them
+    # where the lips meet, out of sight: a video cannot place them; nor the outer corners of an open mouth, mostly
+    # placed by the tracker's shape prior (studio seeds 0-5, the drive settings on each corpus's frames against its
+    # truth: lip error mean 0.603 -> 0.545 %, worst 0.848 -> 0.597 %; seeds 0, 3, 4 lose 0.02-0.03, seeds 1, 2, 5 gain 0.03-0.31)
+    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0, lip_outer_right_corner: 0, lip_outer_left_corner: 0}
   corpus:            # the corpus video's own animation (speech_from: corpus_animation) takes the drive settings, then these
     constraint_weight: 30    # firmer: the trajectory model averages tracking noise out but keeps a soft solve's bias (corpus test sentences: speech lip error 1.205 -> 1.089 %)
+    # with its outer corners: the speech model learnt from it errs less on seeds 0-3 (corpus test sentences, lip error
+    # 1.116 against 1.152 % on seed 0) and more on seeds 4-5
+    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0}
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}
