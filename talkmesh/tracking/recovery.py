@@ -13,9 +13,11 @@ iBUG points are not quite the 48 points' places), but it is the same on every fr
 ``recovery_interval`` frames it is run on the face's box (found on the keyframe, then carried with the head),
 its points are moved by their keyframe offsets, turned and scaled with the head, and a tracked point further
 from that place than ``recovery_tolerance`` inter-ocular distances is taken for lost: it is aligned with the
-keyframe again from there, or put there. The tolerance is twice the detector's worst error measured on the
-studio's corpora (0.11 of the inter-ocular distance): on studio speaker 1, whose track holds, no point-frame
-is further, and a collapsed mouth is 0.2 to 0.4 away.
+keyframe again from there, or put there. The tolerance, 0.15, lies above the detector's worst error on the
+studio's corpora of speakers 1 and 5 (0.11 of the inter-ocular distance; at 0.08 both tracks got worse, 0.34 to
+0.45 px and 0.71 to 0.92 px): on speaker 1, whose track holds, no point-frame is further, and a collapsed mouth
+is 0.2 to 0.4 away. On GRID speaker s1's 49 corpus takes one point-frame of
+176,400 was recovered, on his five test videos none.
 """
 import numpy as np
 

@@ -39,7 +39,10 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    this frame is a weaker guide: it allows ``unconfirmed_shape_factor`` times the distance. An outer corner
    that its own alignment did not confirm in this frame is allowed ``unconfirmed_corner_factor`` times the
    distance (0: it is put at its prior's place): unconfirmed, it errs 1.7 px on the demo corpus, against
-   0.13 px when aligned and about 1 px for the inner corner it would follow. Chosen on the
+   0.13 px when aligned. Its prior is then not the inner corner, which errs outwards with it on the lips'
+   motion boundary, but where the rest of the outer lip carries it (an affine fit of that lip's motion since
+   the keyframe): on the studio corpora of seeds 0-5 the mouth's point error fell on five of six (seed 2
+   0.92 to 0.77 px, seed 5 1.39 to 1.03 px; seed 1 rose 0.54 to 0.58 px). Chosen on the
    demo corpus (frames 0-359 and nine 100-frame sentences): the mean point error fell by 5-9 %, the 95th
    percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off. Along the lip, an outer lip point
    (corners left out) keeps its place in the contour: where an affine fit of the other outer points' motion
@@ -48,7 +51,11 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    together (the upper lip's middle point 5-12 px sideways in 19-28 frames of each demo held-out sentence,
    flagged aligned); this is checked first, since the inner lips follow the outer contour. A factor of 1 gave
    the lower point error on the demo's held-out renders (0.419 px, against 0.428 at 2 and 0.432 without).
-4. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
+4. **Recovery with the landmark detector** (:mod:`talkmesh.tracking.recovery`): every ``recovery_interval``
+   frames, a point further than ``recovery_tolerance`` inter-ocular distances from where the detector puts
+   it (its offset at the keyframe taken away) is taken for lost, aligned again from there or put there
+   (flag ``RECOVERED``); 0 turns this off, and a video where the detector finds no face goes without.
+5. **Keyframe correction**: with ``corrections = {frame: points}``, every frame between keyframes a < b is
    tracked forward from a and backward from b, and the two are blended linearly,
    ``P(t) = ((b - t) P_f(t) + (t - a) P_b(t)) / (b - a)``, so the error is zero at every keyframe.
 
@@ -60,7 +67,7 @@ Coordinates are pixels with pixel centres at integers (OpenCV's convention), x r
 data (flags, groups, settings, checks) are in :mod:`talkmesh.tracking.point_sets`, the template windows in
 :mod:`talkmesh.tracking.windows`.
 
-Why one module: the frame-to-frame stepper, the shape prior and the loss watch run in one loop over one set of
+Why one module (the detector's check aside): the frame-to-frame stepper, the shape prior and the loss watch run in one loop over one set of
 per-point state (positions, flags, warps, keyframe templates), which each of them reads and updates.
 """
 import math
