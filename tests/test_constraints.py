@@ -120,17 +120,20 @@ def test_head_pose_is_removed_with_the_face_shape_where_a_face_plane_homography_
     assert np.abs(planar[list(MOUTH)] - image(reference, moved)[list(MOUTH)]).max() > 0.5
 
 
-def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart():
+def test_the_neutral_frame_is_the_first_unless_its_lips_are_apart_then_the_mouth_at_rest():
     from talkmesh.core.features import INNER_LIP_LOWER_MIDDLE, MOUTH_CORNERS
     from talkmesh.meshik.animate import choose_neutral_frame
 
-    points = np.zeros((6, 48, 2))
+    points = np.zeros((9, 48, 2))
     points[:, MOUTH_CORNERS[1], 0] = 50.0  # a mouth 50 px wide
-    openings = np.array([1.0, 6.0, 0.5, 9.0, 0.2, 3.0])
+    openings = np.array([1.0, 6.0, 3.5, 9.0, 0.2, 3.0, 8.0, 4.0, 3.2])
     points[:, INNER_LIP_LOWER_MIDDLE, 1] = openings
     assert choose_neutral_frame(points) == 0  # 1 px of 50 counts as closed
     points[0, INNER_LIP_LOWER_MIDDLE, 1] = 12.0  # the clip starts mid-word
-    assert choose_neutral_frame(points) == 4
+    # the mouth at rest (a quarter of the frames as closed or more: 3.2 px), not the one frame it is pressed (0.2)
+    assert choose_neutral_frame(points) == 8
+    points[0, INNER_LIP_LOWER_MIDDLE, 1] = 3.0  # lips apart at rest, as in small video: the first frame is rest
+    assert choose_neutral_frame(points) == 0
 
 
 def test_perspective_head_finds_the_pose_and_takes_points_back_to_their_head_frame_depth(rig, neutral):

@@ -65,12 +65,17 @@ def load_prepared(path):
     return read_npz(path, "prepare the example meshes again")
 
 
-def choose_neutral_frame(points, closed_fraction=0.05):
+def choose_neutral_frame(points, closed_fraction=0.05, rest_quantile=0.25):
     """The frame whose expression the neutral mesh stands for: the first, unless its lips are apart.
 
     A drive video may start mid-word (several GRID clips do); its first frame's open mouth would then be
     taken for the rest pose and every later opening measured from it. If the first frame's inner lips are
-    apart by more than ``closed_fraction`` of the mouth width, the frame where they are closest is used.
+    apart by more than ``closed_fraction`` of the mouth width and by more than in a ``rest_quantile`` of the
+    frames, the frame at that quantile of the opening is used: the mouth at rest, not the most closed frame,
+    which is a pressed /m/ or a tracking slip. In low-resolution video the tracked inner lips stay a little
+    apart at rest: on GRID speaker s1's corpus (360x288) their gap was 0.11 of the mouth width at silence,
+    0.15 at /p b m/ and 0.22 at open vowels, and its most closed frame 0.04, so every silence was animated
+    with the lips apart (the ICT mesh's inner gap 0.26 at silence against the neutral mesh's 0.08).
 
     Parameters
     ----------
@@ -85,7 +90,10 @@ def choose_neutral_frame(points, closed_fraction=0.05):
     opening = points[:, INNER_LIP_LOWER_MIDDLE, 1] - points[:, INNER_LIP_UPPER_MIDDLE, 1]
     width = np.linalg.norm(points[:, MOUTH_CORNERS[1]] - points[:, MOUTH_CORNERS[0]], axis=1)
     relative = np.abs(opening) / np.maximum(width, 1e-9)
-    return 0 if relative[0] <= closed_fraction else int(np.argmin(relative))
+    rest = np.quantile(relative, rest_quantile)
+    if relative[0] <= max(closed_fraction, rest):
+        return 0
+    return int(np.argmin(np.abs(relative - rest)))
 
 
 def animate(prepared, points, out_folder, space="linear", constraint_weight=None, depth="blend", smoothing=0.0,
