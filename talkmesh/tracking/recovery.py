@@ -16,8 +16,8 @@ from that place than ``recovery_tolerance`` inter-ocular distances is taken for 
 keyframe again from there, or put there. The tolerance, 0.15, lies above the detector's worst error on the
 studio's corpora of speakers 1 and 5 (0.11 of the inter-ocular distance; at 0.08 both tracks got worse, 0.34 to
 0.45 px and 0.71 to 0.92 px): on speaker 1, whose track holds, no point-frame is further, and a collapsed mouth
-is 0.2 to 0.4 away. On GRID speaker s1's 49 corpus takes one point-frame of
-176,400 was recovered, on his five test videos none.
+is 0.2 to 0.4 away. On GRID speaker s1's 49 corpus takes one point-frame of 176,400 was recovered, on his
+five test videos none.
 """
 import numpy as np
 

@@ -67,8 +67,9 @@ Coordinates are pixels with pixel centres at integers (OpenCV's convention), x r
 data (flags, groups, settings, checks) are in :mod:`talkmesh.tracking.point_sets`, the template windows in
 :mod:`talkmesh.tracking.windows`.
 
-Why one module (the detector's check aside): the frame-to-frame stepper, the shape prior and the loss watch run in one loop over one set of
-per-point state (positions, flags, warps, keyframe templates), which each of them reads and updates.
+Why one module (the detector's check aside): the frame-to-frame stepper, the shape prior and the loss watch run
+in one loop over one set of per-point state (positions, flags, warps, keyframe templates), which each of them
+reads and updates.
 """
 import math
 from pathlib import Path
