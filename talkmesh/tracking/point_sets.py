@@ -44,7 +44,8 @@ BOUNDARY_SIDES = {
 # whole outer contour). The better-correlating alignment wins.
 _UPPER_LIP = (*range(18, 25),)
 _LOWER_LIP = (*range(24, 30), 18, FEATURE_INDEX["below_lower_lip"])
-# Each outer corner with the rest of the outer lip: where that lip's motion since the keyframe (an affine fit) carries it.
+# Each outer corner with the rest of the outer lip: where that lip's motion since the keyframe (an affine fit)
+# carries it.
 CORNER_SUPPORTS = tuple(((corner,), tuple(i for i in OUTER_LIP if i not in MOUTH_CORNERS)) for corner in MOUTH_CORNERS)
 SUPPORTS = (
     ((FEATURE_INDEX["lip_inner_upper_1"], FEATURE_INDEX["lip_inner_upper_middle"],
