@@ -388,7 +388,7 @@ def test_a_point_lost_far_from_its_place_is_found_again_where_the_detector_puts_
     corner = FEATURE_INDEX["lip_outer_left_corner"]
     estimate, flags = truth[30].copy(), np.full(48, point_sets.REFINED, np.uint8)
     estimate[corner] -= (40.0, 0.0)
-    stepper.recover(gray[30], later, template, check, estimate, flags)
+    stepper.recover(30, gray[30], later, template, check, estimate, flags)
     error = np.linalg.norm(estimate - truth[30], axis=1)
     print(f"the corner {error[corner]:.2f} px from its true place after recovery")
     assert error[corner] < 2.0  # measured 0.40 px: aligned with the keyframe again from the detector's place

@@ -359,10 +359,13 @@ class _Stepper:
         flags[rows[~good]] = (flags[rows[~good]] & ~np.uint8(REFINED)) | PRIOR
         return rows
 
-    def recover(self, gray, current, template, check, estimate, flags):
-        """Points the landmark detector finds lost (:class:`talkmesh.tracking.recovery.DetectorCheck`, more than
-        its ``limit`` from its places) are aligned with the keyframe again from its places, or put there, and
-        flagged RECOVERED. ``estimate`` and ``flags`` (48, ...) are updated in place."""
+    def recover(self, index, gray, current, template, check, estimate, flags):
+        """On every ``recovery_interval``-th frame ``index``, points the landmark detector finds lost
+        (:class:`talkmesh.tracking.recovery.DetectorCheck`, more than its ``limit`` from its places) are aligned
+        with the keyframe again from its places, or put there, and flagged RECOVERED. ``check`` None does
+        nothing. ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        if check is None or index % self.s.recovery_interval:
+            return
         keyframe, affine = template
         head = list(HEAD_POINTS)
         places = check.places(gray, estimate, _similarity(keyframe.points[head], estimate[head]))
@@ -594,8 +597,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
             watch.check(index, points, flags)
         else:
             points, flags, error = stepper.step(previous, current, points, template)
-            if check is not None and index % settings.recovery_interval == 0:
-                stepper.recover(gray, current, template, check, points, flags)
+            stepper.recover(index, gray, current, template, check, points, flags)
             if next_key is None:
                 watch.check(index, points, flags)
             else:  # a later keyframe's backward pass can still recover these frames
@@ -605,8 +607,11 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
         error_out.append(error)
         if next_key is not None:
             span.append(gray)
+        if index in keys:
+            # one detector check per keyframe, for the backward pass that ends here and the forward one from it
+            check = _detector_check(gray, points, settings)
         if index == next_key:
-            _correct_backward(stepper, watch, span, segment_start, keys, points_out, flags_out, error_out)
+            _correct_backward(stepper, watch, span, segment_start, keys, check, points_out, flags_out, error_out)
             span = [gray]
             segment_start = index
             next_key = next(next_keys, None)
@@ -614,7 +619,6 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
                 span = []
         if index in keys:
             template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
-            check = _detector_check(gray, points, settings)
         previous = current
         progress.update()
     progress.close()
@@ -640,8 +644,9 @@ def _detector_check(gray, points, settings):
     return DetectorCheck.at_keyframe(gray, points, settings.recovery_tolerance)
 
 
-def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, error_out):
-    """Track back from keyframe ``start + len(span) - 1`` through ``span`` and blend with the forward track.
+def _correct_backward(stepper, watch, span, start, keys, check, points_out, flags_out, error_out):
+    """Track back from keyframe ``start + len(span) - 1`` through ``span`` and blend with the forward track;
+    ``check`` is that keyframe's detector check (:func:`_detector_check`).
 
     Where one pass lost a point and the other did not, the other pass's position is used alone.
     """
@@ -652,14 +657,12 @@ def _correct_backward(stepper, watch, span, start, keys, points_out, flags_out, 
     current = stepper.frame(span[-1])
     points = keys[stop].copy()
     template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
-    check = _detector_check(span[-1], points, stepper.s)
     length = stop - start
     for frame in range(stop - 1, start, -1):
         following = current
         current = stepper.frame(span[frame - start])
         points, flags, error = stepper.step(following, current, points, template)
-        if check is not None and frame % stepper.s.recovery_interval == 0:
-            stepper.recover(span[frame - start], current, template, check, points, flags)
+        stepper.recover(frame, span[frame - start], current, template, check, points, flags)
         points, flags = watch.clamp(points, flags)
         forward_lost = (flags_out[frame] & LOST) != 0
         backward_lost = (flags & LOST) != 0
