@@ -375,6 +375,55 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
     np.testing.assert_allclose(places[row], lowered[middle], atol=1e-6)
 
 
+def _turned(points):
+    """``points`` (48, 2) under a head turn of 3 degrees, a zoom of 2 % and a shift: (points (48, 2), linear (2, 2))."""
+    angle = np.radians(3.0)
+    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    return points @ linear.T + (6.0, -4.0), linear
+
+
+def test_an_inner_corner_left_behind_follows_its_outer_corner_not_the_other_way():
+    keyframe_points = _mouth_layout()
+    moved, linear = _turned(keyframe_points)
+    corner, inner = FEATURE_INDEX["lip_outer_left_corner"], FEATURE_INDEX["lip_inner_left_corner"]
+    # the inner corner's flow stayed 20 px behind the head (studio seed 5's third held-out render), unconfirmed;
+    # its outer corner's alignment held
+    stuck = moved.copy()
+    stuck[inner] -= linear @ (20.0, 0.0)
+    confirmed = np.ones(48, bool)
+    confirmed[inner] = False
+    prior = tracker._ShapePrior(keyframe_points, stuck, 0.025)
+    rows, places = prior.corners(stuck, confirmed)
+    row = list(rows).index(corner)
+    # the confirmed corner is not dragged after its unconfirmed inner corner: the outer lip puts it where it is
+    np.testing.assert_allclose(places[row], moved[corner], atol=1e-6)
+    rows, places = prior.inner_corners(stuck)
+    assert sorted(rows.tolist()) == sorted(inner for _, inner in point_sets.CORNER_PAIRS)
+    np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # both inner corners at their true places
+    # both confirmed, the outer corner keeps following its inner corner
+    confirmed[inner] = True
+    _, places = prior.corners(stuck, confirmed)
+    assert np.linalg.norm(places[row] - moved[corner]) > 19.0
+
+
+def test_an_eyelid_that_slid_along_its_eye_is_put_back_and_a_blink_is_left_alone():
+    keyframe_points = _mouth_layout()
+    moved, linear = _turned(keyframe_points)
+    top = FEATURE_INDEX["left_eye_top"]
+    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
+    rows, places = prior.along_eye(moved)
+    assert sorted(rows.tolist()) == sorted(row for row, _ in point_sets.LID_CORNERS)
+    np.testing.assert_allclose(places, moved[rows], atol=1e-6)
+    slid = moved.copy()
+    slid[top] += linear @ (-14.0, 0.0)
+    _, places = prior.along_eye(slid)
+    np.testing.assert_allclose(places[list(rows).index(top)], moved[top], atol=1e-6)
+    blink = moved.copy()
+    blink[top] += linear @ (0.0, 12.0)  # the lid closes: across the eye, no prior
+    _, places = prior.along_eye(blink)
+    np.testing.assert_allclose(places, blink[rows], atol=1e-6)
+
+
 def test_a_point_lost_far_from_its_place_is_found_again_where_the_detector_puts_it(studio_take):
     frames, truth = studio_take
     settings = point_sets.TrackerSettings()

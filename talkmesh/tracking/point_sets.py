@@ -73,6 +73,11 @@ LIP_THICKNESS = (
 # points' motion since the keyframe gives it.
 OUTER_LIP_SPACING = tuple(((row,), tuple(i for i in OUTER_LIP if i != row)) for row in OUTER_LIP
                           if row not in MOUTH_CORNERS)
+# Along the eye, each eyelid point keeps its keyframe offset from the middle of its eye's corners: a lid moves
+# up and down over the eye, not along it.
+LID_CORNERS = tuple((FEATURE_INDEX[f"{side}_eye_{lid}"], (FEATURE_INDEX[f"{side}_eye_outer"],
+                                                          FEATURE_INDEX[f"{side}_eye_inner"]))
+                    for side in ("right", "left") for lid in ("top", "bottom"))
 CORNER_PAIRS = ((FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_inner_right_corner"]),
                 (FEATURE_INDEX["lip_outer_left_corner"], FEATURE_INDEX["lip_inner_left_corner"]))
 # Points that move with the head only: their similarity since the keyframe turns and scales the offsets. Unlike
@@ -161,6 +166,7 @@ class TrackerSettings:
     unconfirmed_shape_factor: float = 2.0
     unconfirmed_corner_factor: float = 0.0
     outer_lip_spacing: float = 1.0
+    lid_spacing: float = 1.0
     lid_windows: bool = True
     recovery_interval: int = 5
     recovery_tolerance: float = 0.15

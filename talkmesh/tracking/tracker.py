@@ -42,7 +42,12 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    0.13 px when aligned. Its prior is then not the inner corner, which errs outwards with it on the lips'
    motion boundary, but where the rest of the outer lip carries it (an affine fit of that lip's motion since
    the keyframe): on the studio corpora of seeds 0-5 the mouth's point error fell on five of six (seed 2
-   0.92 to 0.77 px, seed 5 1.39 to 1.03 px; seed 1 rose 0.54 to 0.58 px). Chosen on the
+   0.92 to 0.77 px, seed 5 1.39 to 1.03 px; seed 1 rose 0.54 to 0.58 px). The inner corners keep their
+   keyframe offset from the outer corners, checked first, and an outer corner follows its inner corner only
+   where both were aligned: an inner corner's flow can stay behind while the head moves (21 px after 100
+   frames of a studio seed 5 held-out render, dragging its aligned outer corner with it); with the eyelids'
+   prior below, the corpus point error of studio seeds 1-5 fell from 0.357, 0.442, 0.327, 0.442, 0.559 px to
+   0.332, 0.419, 0.325, 0.436, 0.428 px. Chosen on the
    demo corpus (frames 0-359 and nine 100-frame sentences): the mean point error fell by 5-9 %, the 95th
    percentile by 6-16 %; ``shape_tolerance=0`` turns the priors off. Along the lip, an outer lip point
    (corners left out) keeps its place in the contour: where an affine fit of the other outer points' motion
@@ -51,6 +56,8 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    together (the upper lip's middle point 5-12 px sideways in 19-28 frames of each demo held-out sentence,
    flagged aligned); this is checked first, since the inner lips follow the outer contour. A factor of 1 gave
    the lower point error on the demo's held-out renders (0.419 px, against 0.428 at 2 and 0.432 without).
+   The eyelid points likewise keep, along the eye, their keyframe offset from the middle of its corners
+   (``lid_spacing``): a lid moves across the eye, and its edge looks alike along it.
 4. **Recovery with the landmark detector** (:mod:`talkmesh.tracking.recovery`): every ``recovery_interval``
    frames, a point further than ``recovery_tolerance`` inter-ocular distances from where the detector puts
    it (its offset at the keyframe taken away) is taken for lost, aligned again from there or put there
@@ -89,6 +96,7 @@ from talkmesh.tracking.point_sets import (
     EYELIDS,
     HEAD_POINTS,
     KEYFRAME,
+    LID_CORNERS,
     LIP_THICKNESS,
     LOST,
     MOUTH_POINTS,
@@ -316,18 +324,25 @@ class _Stepper:
         flags[lids[borrowed]] &= ~np.uint8(LOST)  # its own windows failed: it stays DENSE
 
     def keep_shape(self, current, keyframe, affine, estimate, flags):
-        """Bring mouth points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the
-        outer lip points along the lip (from the rest of the outer contour), then the outer corners (from the
-        inner corners), then the inner lips (from their outer lip, where that was aligned). ``affine``,
-        ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        """Bring points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the outer
+        lip points along the lip (from the rest of the outer contour) and the eyelids along the eye (from its
+        corners), then the outer corners (from the inner corners where both were aligned, else from the outer
+        lip), the inner corners (from the outer corners) and the inner lips (from their outer lip, where that
+        was aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         if self.s.outer_lip_spacing:
             rows, places = prior.along_outer_lip(estimate)
             self.realign(current, keyframe, affine, estimate, flags, rows, places,
                          self.s.outer_lip_spacing * prior.limit)
+        if self.s.lid_spacing:
+            rows, places = prior.along_eye(estimate)
+            self.realign(current, keyframe, affine, estimate, flags, rows, places, self.s.lid_spacing * prior.limit)
         confirmed = (flags & REFINED) != 0
         rows, places = prior.corners(estimate, confirmed)
         limits = prior.limit * np.where(confirmed[rows], 1.0, self.s.unconfirmed_corner_factor)
+        self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
+        rows, places = prior.inner_corners(estimate)
+        limits = prior.limit * np.where(confirmed[rows], 1.0, self.s.unconfirmed_shape_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
         rows, places, limits = prior.inner(estimate, (flags & REFINED) != 0, self.s.unconfirmed_shape_factor)
         self.realign(current, keyframe, affine, estimate, flags, rows, places, limits)
@@ -421,25 +436,53 @@ class _ShapePrior:
         """Outer lip points (corners left out) moved along the lip to where the rest of the outer contour puts
         them (:data:`OUTER_LIP_SPACING`), along the head's x axis only: (rows (10,), places (10, 2))."""
         rows, carried = _supported_starts(self.keyframe, estimate, OUTER_LIP_SPACING)
+        return rows, self.along_x(estimate, rows, carried)
+
+    def along_eye(self, estimate):
+        """Eyelid points moved along the eye to their keyframe offset from the middle of its corners
+        (:data:`LID_CORNERS`), along the head's x axis only: (rows (4,), places (4, 2)).
+
+        A lid's edge looks alike along its length, so its flow can slide there: studio seed 5's left eye top
+        slid 15 px outwards in 80 frames of a held-out render while the head turned."""
+        rows = np.array([row for row, _ in LID_CORNERS])
+        anchors = np.array([corners for _, corners in LID_CORNERS])
+        carried = self.carried(anchors, np.full(anchors.shape, 0.5), rows, estimate)
+        return rows, self.along_x(estimate, rows, carried)
+
+    def along_x(self, estimate, rows, places):
+        """The points ``rows`` (r,) moved to their ``places`` (r, 2) along the head's x axis only: (r, 2)."""
         along = self.turn @ (1.0, 0.0)
         along /= max(np.linalg.norm(along), 1e-12)
-        return rows, estimate[rows] + ((carried - estimate[rows]) @ along)[:, None] * along
+        return estimate[rows] + ((places - estimate[rows]) @ along)[:, None] * along
 
     def corners(self, estimate, confirmed):
-        """Outer corners from the inner corners (:data:`CORNER_PAIRS`) where their own alignment ``confirmed``
+        """Outer corners from the inner corners (:data:`CORNER_PAIRS`) where the alignments of both ``confirmed``
         (48,) bool them in this frame, else where the rest of the outer lip carries them
-        (:data:`CORNER_SUPPORTS`): (rows (2,), places (2, 2)).
+        (:data:`CORNER_SUPPORTS`): (rows (2,), places (2, 2)). A confirmed corner is not moved after an inner
+        corner whose alignment failed; that one follows it instead (:meth:`inner_corners`).
 
         An unconfirmed corner is one whose window no longer looks like the keyframe's (an open mouth); the
         inner corner, on the lips' motion boundary, then errs outwards with it. In those frames of the studio
         corpora (seeds 0-5), the outer lip's affine fit put the corner 0.8-1.8 px from the truth, the inner
         corner's offset 0.6-7.4 px (speaker 5's left corner)."""
         rows = np.array([outer for outer, _ in CORNER_PAIRS])
-        anchors = np.array([[inner] for _, inner in CORNER_PAIRS])
-        from_inner = self.carried(anchors, np.ones(anchors.shape), rows, estimate)
+        inner = np.array([[inner] for _, inner in CORNER_PAIRS])
+        from_inner = self.carried(inner, np.ones(inner.shape), rows, estimate)
         carried = dict(zip(*_supported_starts(self.keyframe, estimate, CORNER_SUPPORTS)))
         from_lip = np.array([carried[row] for row in rows])
-        return rows, np.where(confirmed[rows][:, None], from_inner, from_lip)
+        both = confirmed[rows] & confirmed[inner[:, 0]]
+        return rows, np.where(both[:, None], from_inner, from_lip)
+
+    def inner_corners(self, estimate):
+        """Inner mouth corners at their keyframe offset from the outer corners (:data:`CORNER_PAIRS`), which
+        :meth:`corners` has checked already: (rows (2,), places (2, 2)).
+
+        An inner corner lies where the lips part, on the cavity's edge, and its flow can stay behind while the
+        head moves: on studio seed 5's held-out render 3 it stood 21 px from the truth after 100 frames, while
+        its outer corner's alignment held within 0.3 px."""
+        rows = np.array([inner for _, inner in CORNER_PAIRS])
+        outer = np.array([[outer] for outer, _ in CORNER_PAIRS])
+        return rows, self.carried(outer, np.ones(outer.shape), rows, estimate)
 
     def inner(self, estimate, refined, unconfirmed):
         """Inner lip points (corners left out) moved across their lip to their keyframe offset from its outer
