@@ -19,7 +19,7 @@ tracking:
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
   speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a speech model trained on its example weights: demo held-out lip error 0.87 %, against 1.31 % when last measured) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
-  speech_trajectory: {means_pull: 3}  # the speech model of the corpus animation's example weights takes mmm.trajectory, then these: its targets refitted through the smoother (demo held-out lip error 0.84 % against 0.90 % with the sample means, at 7923c18); its model is mmm.trajectory.model's choice, on its own corpus (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74 on the corpus's test takes; demo: phonemes)
+  speech_trajectory: {means_pull: 3, closure_weight: 3, hold_closure_variances: false}  # the speech model of the corpus animation's example weights takes mmm.trajectory, then these: its targets refitted through the smoother (demo held-out lip error 0.84 % against 0.90 % with the sample means, at 7923c18); the closure settings the mouth's had before (with the mouth's, weight 6 and held: corpus test lip error 1.337 against 1.326 %, mean over studio seeds 1-5 at 45 s, seed 1 at 90 s and the demo); its model is mmm.trajectory.model's choice, on its own corpus (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74 on the corpus's test takes; demo: phonemes)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
   depth: blend       # with x,y targets only, depth comes from the example blend ("blend") or is left "free"
@@ -64,9 +64,10 @@ mmm:
     order: 2                        # smoothness operator: 1 (first difference) or 2 (second)
     core_fraction: 0.34             # phone targets from the central part of each phone segment (1: all its frames)
     prior_frames: 5                 # a rarely seen phone leans on its class, as if the class gave it this many frames
-    closure_weight: 3               # weight of /p b m/ frames' targets, so short closures close (1: like any phone)
+    closure_weight: 6               # weight of /p b m/ frames' targets, so short closures close (1: like any phone)
     per_dimension_smoothness: true  # one smoothness weight per MMM dimension (false: one for all, as in the paper)
     train_variances: true           # train the phone variances along with the smoothness
+    hold_closure_variances: true    # the /p b m/ variances may tighten in training, not loosen (studio seeds 1-5 at 45 s, seeds 1-3 at 90 s and the demo, their own test sentences' closures: 87 of 97 closed with them free and weight 3, 96 held and weight 6; test NRMSE the same within 0.003)
     iterations: 100                 # L-BFGS iterations of the training
     variance_pull: 0.01             # pull of the trained variances towards their sample values
     model: auto                     # phones to parameters (the speech model takes it too): phonemes (this section's trajectories, the paper's), phone_window (ridge regression from the phones within window_s of each frame) or auto, whichever is nearer the corpus's own test sentences (MMM: GRID s1 0.53 against 0.65, phone_window; demo 0.77 against 0.83, phonemes)

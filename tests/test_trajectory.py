@@ -245,6 +245,19 @@ def test_closure_weight_pulls_a_short_closure_onto_its_target(models):
     np.testing.assert_allclose(gradient[p, 0], (plus - minus) / (2 * step), rtol=1e-4, atol=1e-9)
 
 
+def test_held_closure_variances_only_tighten_in_training(models):
+    tune = smooth_corpus(seed=7, sentences=6)
+    closures = [index for index, phone in enumerate(models.phones) if phone in ("P", "B", "M")]
+    others = [index for index in range(len(models.phones)) if index not in closures]
+    assert closures and others
+    free, _ = trajectory.train(models, tune, iterations=60)
+    held, _ = trajectory.train(models, tune, iterations=60, hold_closure_variances=True)
+    assert np.all(held.variances[closures] <= models.variances[closures] * (1 + 1e-9))
+    # the test corpus is one where training loosens some closure variance freely; the other phones still train
+    assert np.any(free.variances[closures] > models.variances[closures] * 1.01)
+    assert not np.allclose(held.variances[others], models.variances[others])
+
+
 def test_means_fitted_through_the_smoother_reproduce_sentences_better_than_sample_means():
     # strongly smoothed sentences with short phones: the sample means sit where the frames are, but the
     # synthesis at the trained smoothness falls short of them; targets fitted through it overshoot to compensate

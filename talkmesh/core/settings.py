@@ -101,9 +101,10 @@ class TrajectorySettings:
     order: int = 2
     core_fraction: float = 0.34
     prior_frames: float = 5
-    closure_weight: float = 3
+    closure_weight: float = 6
     per_dimension_smoothness: bool = True
     train_variances: bool = True
+    hold_closure_variances: bool = True
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = None

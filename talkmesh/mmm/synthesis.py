@@ -50,7 +50,7 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         The ``mmm.trajectory`` settings (the defaults when None): smoothness ``order``,
         the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
         in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
-        ``train_variances``, L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
+        ``train_variances`` (``hold_closure_variances``: the /p b m/ ones only tighten), L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
         phone targets are refitted through the trained smoother on the training sentences
         (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames), then ``lam`` and the variances are
         trained again for them (see `talkmesh.mmm.trajectory`); ``model``, what the mouth is synthesized with
@@ -112,6 +112,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
         return trajectory.train(start, pairs(sets["tune"]), validation=pairs(sets["test"]),
                                 iterations=settings.iterations, variance_pull=settings.variance_pull,
                                 train_variances=settings.train_variances,
+                                hold_closure_variances=settings.hold_closure_variances,
                                 per_dimension=settings.per_dimension_smoothness)
 
     untrained = models  # the sample means at the starting smoothness, for the figures

@@ -426,7 +426,7 @@ def best_smoothness_on_grid(models, utterances, per_dimension=True, grid=SMOOTHN
 
 
 def train(models, utterances, validation=None, iterations=100, variance_pull=1e-2, train_variances=True,
-          per_dimension=True):
+          per_dimension=True, hold_closure_variances=False):
     """Fit the smoothness ``lam`` and the phone variances to analysed held-out trajectories.
 
     ``lam`` starts from the best value of `SMOOTHNESS_GRID`, then L-BFGS-B descends on ``log lam`` and
@@ -451,6 +451,12 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
         False trains ``lam`` only.
     per_dimension : bool
         One ``lam`` per dimension (default) or one shared.
+    hold_closure_variances : bool
+        The /p b m/ variances may fall below their sample values but not rise above them. The loss, over all
+        frames, barely sees a closure of two or three frames, and trained freely it loosens the closures'
+        targets until the smoother leaves the lips ajar: on studio seed 1's 90 s corpus, 8 of the 17 closures
+        of its own test sentences closed, 13 held, 17 with no variance trained (trajectory NRMSE 0.892, 0.891,
+        0.898).
 
     Returns
     -------
@@ -484,8 +490,13 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
     nit, vector = 0, start
     if iterations > 0:
         from scipy.optimize import minimize  # training only: synthesis stays light to import
+        bounds = [(-25, 12)] * lams
+        if train_variances:
+            held = np.array([hold_closure_variances and phone_class(phone) == "bilabial" for phone in models.phones])
+            upper = np.where(held[:, None], np.maximum(start_log_variances, -30.0), 30.0).ravel()
+            bounds += [(-30, float(high)) for high in upper]
         result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
-                          bounds=[(-25, 12)] * lams + [(-30, 30)] * (len(start) - lams))
+                          bounds=bounds)
         nit, vector = int(result.nit), result.x
     lam = np.exp(vector[:lams]) if per_dimension else float(np.exp(vector[0]))
     trained = dataclasses.replace(models, smoothness=lam,

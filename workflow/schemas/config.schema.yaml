@@ -54,7 +54,7 @@ properties:
       speech_trajectory:
         type: object
         additionalProperties: false
-        default: {means_pull: 3}
+        default: {means_pull: 3, closure_weight: 3, hold_closure_variances: false}
         properties:
           order: {enum: [1, 2]}
           core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
@@ -62,6 +62,7 @@ properties:
           closure_weight: {type: number, exclusiveMinimum: 0}
           per_dimension_smoothness: {type: boolean}
           train_variances: {type: boolean}
+          hold_closure_variances: {type: boolean}
           iterations: {type: integer, minimum: 0, maximum: 10000}
           variance_pull: {type: number, minimum: 0}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
@@ -145,9 +146,10 @@ properties:
           order: {enum: [1, 2], default: 2}
           core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.34}
           prior_frames: {type: number, minimum: 0, default: 5}
-          closure_weight: {type: number, exclusiveMinimum: 0, default: 3}
+          closure_weight: {type: number, exclusiveMinimum: 0, default: 6}
           per_dimension_smoothness: {type: boolean, default: true}
           train_variances: {type: boolean, default: true}
+          hold_closure_variances: {type: boolean, default: true}
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
