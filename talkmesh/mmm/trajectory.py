@@ -13,11 +13,11 @@
   (tri- or pentadiagonal) system per dimension, solved with `scipy.linalg.solveh_banded`.
 - **Training** (3.8): ``log lam`` and ``log sigma2`` by L-BFGS-B on the squared error to analysed held-out
   trajectories (each dimension scaled by its corpus standard deviation), with the adjoint gradients, plus a
-  small pull of ``log sigma2`` towards its sample value so few sentences cannot run the variances away.
+  small pull of ``log sigma2`` towards its sample value so few sentences cannot run the variances away;
+  ``lam`` one per dimension by default, and the /p b m/ variances held from loosening (`train`: see there why).
 - **Targets through the smoother** (`fit_means`, optional): the means refitted so the synthesized training
   trajectories match the analysed ones, since the smoothing falls short of sample-mean targets.
 - **Viseme lookup** baseline: per phone, the parameters of the prototype nearest its mean; no trajectory.
-- ``lam`` is one per dimension by default (`train`): see there why.
 """
 import dataclasses
 import logging
@@ -447,16 +447,11 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
         L-BFGS-B iterations at most (0: the grid's best ``lam`` only).
     variance_pull : float
         Weight (per parameter, relative to the loss's frames x dimensions) of ``(log sigma2 - log s2_0)^2``.
-    train_variances : bool
-        False trains ``lam`` only.
-    per_dimension : bool
-        One ``lam`` per dimension (default) or one shared.
+    train_variances, per_dimension : bool
+        False trains ``lam`` only; one ``lam`` per dimension (default) or one shared.
     hold_closure_variances : bool
-        The /p b m/ variances may fall below their sample values but not rise above them. The loss, over all
-        frames, barely sees a closure of two or three frames, and trained freely it loosens the closures'
-        targets until the smoother leaves the lips ajar: on studio seed 1's 90 s corpus, 8 of the 17 closures
-        of its own test sentences closed, 13 held, 17 with no variance trained (trajectory NRMSE 0.892, 0.891,
-        0.898).
+        The /p b m/ variances may tighten, not loosen: the loss barely sees a two-frame closure, and freely
+        trained they loosened until the lips stayed ajar (studio seed 1, 90 s: its test sentences closed 8 of 17).
 
     Returns
     -------
@@ -490,13 +485,10 @@ def train(models, utterances, validation=None, iterations=100, variance_pull=1e-
     nit, vector = 0, start
     if iterations > 0:
         from scipy.optimize import minimize  # training only: synthesis stays light to import
-        bounds = [(-25, 12)] * lams
-        if train_variances:
-            held = np.array([hold_closure_variances and phone_class(phone) == "bilabial" for phone in models.phones])
-            upper = np.where(held[:, None], np.maximum(start_log_variances, -30.0), 30.0).ravel()
-            bounds += [(-30, float(high)) for high in upper]
+        held = np.array([hold_closure_variances and phone_class(phone) == "bilabial" for phone in models.phones])
+        upper = np.where(held[:, None], np.maximum(start_log_variances, -30.0), 30.0).ravel()
         result = minimize(objective, start, jac=True, method="L-BFGS-B", options={"maxiter": int(iterations)},
-                          bounds=bounds)
+                          bounds=[(-25, 12)] * lams + [(-30, float(high)) for high in upper[:len(start) - lams]])
         nit, vector = int(result.nit), result.x
     lam = np.exp(vector[:lams]) if per_dimension else float(np.exp(vector[0]))
     trained = dataclasses.replace(models, smoothness=lam,
