@@ -18,7 +18,7 @@ tracking:
 
 meshik:
   space: linear      # feature space of the example meshes: linear (better on held-out data, see benchmarks/meshik_loo.py) or nonlinear
-  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a speech model trained on its example weights: demo held-out lip error 0.87 %, against 1.31 % when last measured) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
+  speech_from: corpus_animation  # speech meshes: corpus_animation (the corpus video tracked and solved like a drive video, a speech model trained on its example weights: demo held-out lip error 0.86 %, against 1.31 % when last measured) or face_video (MeshIK on the points tracked through the synthesized face video, as in the paper)
   speech_trajectory: {means_pull: 3, closure_weight: 3, hold_closure_variances: false}  # the speech model of the corpus animation's example weights takes mmm.trajectory, then these: its targets refitted through the smoother (demo held-out lip error 0.84 % against 0.90 % with the sample means, at 7923c18); the closure settings the mouth's had before (with the mouth's, weight 6 and held: corpus test lip error 1.337 against 1.326 %, mean over studio seeds 1-5 at 45 s, seed 1 at 90 s and the demo); its model is mmm.trajectory.model's choice, on its own corpus (GRID s1: phone_window, inner-lip gap against the detector 0.81 against 0.74 on the corpus's test takes; demo: phonemes)
   constraint_weight: 0.01  # soft handles, so tracking noise is not forced onto the mesh; null makes them hard
   weight_bounds: null      # [lower, upper] on the example weights (blendshape sets: [0, 1]); null: unbounded
