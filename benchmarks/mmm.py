@@ -117,6 +117,7 @@ def trained_models(parameters, labels, masks, sets):
     trained, report = trajectory.train(models, tune, iterations=settings.iterations,
                                        variance_pull=settings.variance_pull,
                                        train_variances=settings.train_variances,
+                                       hold_closure_variances=settings.hold_closure_variances,
                                        per_dimension=settings.per_dimension_smoothness)
     return models, trained, report, time.perf_counter() - started
 

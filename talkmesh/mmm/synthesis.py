@@ -50,11 +50,12 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         The ``mmm.trajectory`` settings (the defaults when None): smoothness ``order``,
         the ``core_fraction`` of each phone segment the targets come from, the class's weight ``prior_frames``
         in each phone's statistics, the ``closure_weight`` of /p b m/ frames, ``per_dimension_smoothness``,
-        ``train_variances`` (``hold_closure_variances``: the /p b m/ ones only tighten), L-BFGS ``iterations``, ``variance_pull``, and ``means_pull``: if not null, the
-        phone targets are refitted through the trained smoother on the training sentences
-        (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames), then ``lam`` and the variances are
-        trained again for them (see `talkmesh.mmm.trajectory`); ``model``, what the mouth is synthesized with
-        (``phonemes``, ``phone_window`` with its ``window_s``, or ``auto``; see :func:`train_speech_model`).
+        ``train_variances`` (``hold_closure_variances``: the /p b m/ ones only tighten), L-BFGS ``iterations``,
+        ``variance_pull``, and ``means_pull``: if not null, the phone targets are refitted through the trained
+        smoother on the training sentences (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames),
+        then ``lam`` and the variances are trained again for them (see `talkmesh.mmm.trajectory`); ``model``,
+        what the mouth is synthesized with (``phonemes``, ``phone_window`` with its ``window_s``, or ``auto``;
+        see :func:`train_speech_model`).
 
     Returns
     -------
