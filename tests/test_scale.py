@@ -28,10 +28,10 @@ def result_digests(results):
 
 def test_the_cluster_executor_ran_every_job_as_its_own_process(cluster_run):
     folder, output = cluster_run
-    submitted = re.findall(r"Submitted job (\d+) with external jobid '(\d+)'", output)
+    submitted = re.findall(r"Submitted job (\d+) with external jobid '(\d+\.\d+)'", output)
     job_logs = sorted((folder / ".snakemake/cluster-logs").glob("snakejob.*.out"))
     assert len(submitted) >= 70  # the tiny preset has about 80 jobs, all but `all` submitted
-    assert len({pid for _, pid in submitted}) == len(submitted)  # one process each
+    assert len({process for _, process in submitted}) == len(submitted)  # one process each (pid and start time)
     assert len(job_logs) == len(submitted)
     assert all("Finished jobid" in path.read_text() or "Nothing to be done" in path.read_text() for path in job_logs)
 

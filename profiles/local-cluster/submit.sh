@@ -13,4 +13,8 @@ name="$(basename "$jobscript" .sh)"
 # from whatever else runs in this session, whatever the niceness (tests/conftest.py runs this profile niced).
 set -m
 bash "$jobscript" > "$logs/$name.out" 2>&1 < /dev/null &
-echo "$!"
+# the id names the process for good: its pid and its start time (clock ticks since boot), as process ids are
+# reused once a busy machine has gone through its pid range
+pid="$!"
+started="$(cut -d' ' -f22 "/proc/$pid/stat" 2>/dev/null || echo 0)"
+echo "$pid.$started"
