@@ -23,7 +23,6 @@ never seen by the model (no prototype, no path node, no phoneme statistics, no t
 trains the smoothness and variances, the rest build the model and the phoneme means.
 """
 import argparse
-import dataclasses
 import glob
 import json
 import logging
@@ -41,6 +40,7 @@ from talkmesh.core.settings import TrajectorySettings  # noqa: E402
 from talkmesh.corpus.digitize import read_frame_labels  # noqa: E402
 from talkmesh.io.video import VideoReader, read_frames  # noqa: E402
 from talkmesh.mmm import analysis, morphable, phones, trajectory, warp  # noqa: E402
+from talkmesh.mmm.synthesis import phoneme_models, training_options  # noqa: E402
 from talkmesh.report import mouth_metrics
 from talkmesh.tracking.point_sets import load_points  # noqa: E402
 
@@ -108,17 +108,10 @@ def synthesis_speed(model, parameters, threads):
 def trained_models(parameters, labels, masks, sets):
     """Phoneme models as the mmm_train rule makes them, with the workflow's default trajectory settings."""
     settings = TrajectorySettings()
-    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
-                                           order=settings.order, core_fraction=settings.core_fraction,
-                                           prior_frames=settings.prior_frames)
-    models = dataclasses.replace(models, closure_weight=settings.closure_weight)
+    models = phoneme_models(parameters[masks["train"]], labels[masks["train"]], settings)
     tune = [(labels[a:b], parameters[a:b]) for a, b in sets["tune"]]
     started = time.perf_counter()
-    trained, report = trajectory.train(models, tune, iterations=settings.iterations,
-                                       variance_pull=settings.variance_pull,
-                                       train_variances=settings.train_variances,
-                                       hold_closure_variances=settings.hold_closure_variances,
-                                       per_dimension=settings.per_dimension_smoothness)
+    trained, report = trajectory.train(models, tune, **training_options(settings))
     return models, trained, report, time.perf_counter() - started
 
 

@@ -281,14 +281,19 @@ def _mouth_layout():
     return points
 
 
+def _turned(points):
+    """``points`` (48, 2) under a head turn of 3 degrees, a zoom of 2 % and a shift: (points (48, 2), linear (2, 2))."""
+    angle = np.radians(3.0)
+    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    return points @ linear.T + (6.0, -4.0), linear
+
+
 def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
     keyframe_points = _mouth_layout()
     # the head turns 3 degrees, zooms 2 % and shifts; the mouth opens by 9 px (the lower lip and jaw drop)
-    angle = np.radians(3.0)
-    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     opened = keyframe_points.copy()
     opened[[25, 26, 27, 28, 29, 35, 36, 37, 40, 41, 42, 43, 44, 47]] += (0.0, 9.0)
-    moved = opened @ linear.T + (6.0, -4.0)
+    moved, linear = _turned(opened)
     prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
     refined = np.ones(48, bool)
     rows, places, limits = prior.inner(moved, refined, 2.0)
@@ -300,7 +305,7 @@ def test_shape_prior_puts_a_sealed_lower_lip_back_and_follows_the_head():
     # to where it is
     unconfirmed = refined.copy()
     unconfirmed[list(rows)] = False
-    turned = keyframe_points @ linear.T + (6.0, -4.0)
+    turned, _ = _turned(keyframe_points)
     rows, places = tracker._ShapePrior(keyframe_points, turned, 0.025).corners(turned, unconfirmed)
     np.testing.assert_allclose(places, turned[rows], atol=1e-6)
     assert np.isclose(prior.limit, 0.025 * 1.02 * 108)  # the mouth is 108 px wide at the keyframe
@@ -349,12 +354,10 @@ def test_eyelids_follow_a_blink_in_a_studio_render(rig):
 def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
     keyframe_points = _mouth_layout()
     # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
-    angle = np.radians(3.0)
-    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     posed = keyframe_points.copy()
     posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
     posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
-    moved = posed @ linear.T + (6.0, -4.0)
+    moved, linear = _turned(posed)
     prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
     rows, places = prior.along_outer_lip(moved)
     assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
@@ -373,13 +376,6 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
     lowered[middle] += linear @ (0.0, 3.0)
     _, places = prior.along_outer_lip(lowered)
     np.testing.assert_allclose(places[row], lowered[middle], atol=1e-6)
-
-
-def _turned(points):
-    """``points`` (48, 2) under a head turn of 3 degrees, a zoom of 2 % and a shift: (points (48, 2), linear (2, 2))."""
-    angle = np.radians(3.0)
-    linear = 1.02 * np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
-    return points @ linear.T + (6.0, -4.0), linear
 
 
 def test_an_inner_corner_left_behind_follows_its_outer_corner_not_the_other_way():

@@ -73,6 +73,21 @@ def train(analysis_paths, labels_path, out_path, settings=None):
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
 
 
+def phoneme_models(parameters, labels, settings):
+    """The untrained phoneme models of (T, d) ``parameters`` and (T,) ``labels`` with the ``mmm.trajectory``
+    ``settings``' smoothness order, phone cores, class prior and /p b m/ weight."""
+    models = trajectory.fit_phoneme_models(parameters, labels, order=settings.order,
+                                           core_fraction=settings.core_fraction, prior_frames=settings.prior_frames)
+    return dataclasses.replace(models, closure_weight=float(settings.closure_weight))
+
+
+def training_options(settings):
+    """`talkmesh.mmm.trajectory.train`'s keyword arguments from the ``mmm.trajectory`` settings."""
+    return {"iterations": settings.iterations, "variance_pull": settings.variance_pull,
+            "train_variances": settings.train_variances, "hold_closure_variances": settings.hold_closure_variances,
+            "per_dimension": settings.per_dimension_smoothness}
+
+
 def train_trajectories(parameters, labels, settings=None, shared_scale=False, clip_starts=None):
     """The trained phoneme models of a corpus's per-frame parameters (the MMM's, or MeshIK's example weights).
 
@@ -99,10 +114,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
     """
     settings = settings or TrajectorySettings()
     masks, sets = phones.corpus_split(labels, clip_starts)
-    models = trajectory.fit_phoneme_models(parameters[masks["train"]], labels[masks["train"]],
-                                           order=settings.order, core_fraction=settings.core_fraction,
-                                           prior_frames=settings.prior_frames)
-    models = dataclasses.replace(models, closure_weight=float(settings.closure_weight))
+    models = phoneme_models(parameters[masks["train"]], labels[masks["train"]], settings)
     if shared_scale:
         models = dataclasses.replace(models, scale=np.full(models.dimensions, np.sqrt(np.mean(models.scale ** 2))))
 
@@ -111,10 +123,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
 
     def fit(start):
         return trajectory.train(start, pairs(sets["tune"]), validation=pairs(sets["test"]),
-                                iterations=settings.iterations, variance_pull=settings.variance_pull,
-                                train_variances=settings.train_variances,
-                                hold_closure_variances=settings.hold_closure_variances,
-                                per_dimension=settings.per_dimension_smoothness)
+                                **training_options(settings))
 
     untrained = models  # the sample means at the starting smoothness, for the figures
     trained, report = fit(models)

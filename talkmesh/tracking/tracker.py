@@ -653,6 +653,7 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
         if index in keys:
             # one detector check per keyframe, for the backward pass that ends here and the forward one from it
             check = _detector_check(gray, points, settings)
+            template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
         if index == next_key:
             _correct_backward(stepper, watch, span, segment_start, keys, check, points_out, flags_out, error_out)
             span = [gray]
@@ -660,8 +661,6 @@ def track_points(frames, initial_points, corrections=None, settings=None, name=N
             next_key = next(next_keys, None)
             if next_key is None:
                 span = []
-        if index in keys:
-            template = (stepper.template(current, points), np.tile(np.eye(2), (POINT_COUNT, 1, 1)))
         previous = current
         progress.update()
     progress.close()
