@@ -122,3 +122,30 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
     assert figures["viseme_lookup_mouth_psnr_db"] < figures["synthesized_mouth_psnr_db"]  # the baseline, beside it
     summary = metrics_real_speaker([out], tmp_path / "real_speaker.json")
     assert summary["sentences"] == 1 and summary["per_sentence"][name] == figures
+
+
+def test_a_real_video_is_brought_into_the_corpus_frame_as_another_take(tmp_path):
+    """A video of the corpus's first frame moved 6 px right and 4 px down: its mouth crops are the corpus's crop
+    and its points come back to where they are in the corpus (no face for the cascade: the take's similarity is
+    fitted to flow, as the stabilize stage does then)."""
+    import cv2
+
+    from talkmesh.io.video import VideoWriter
+
+    rng = np.random.default_rng(3)
+    template = cv2.GaussianBlur(rng.integers(0, 255, (120, 160, 3), np.uint8), (0, 0), 2.0)
+    template = cv2.normalize(template, None, 0, 255, cv2.NORM_MINMAX)
+    shift = np.float32([[1, 0, 6], [0, 1, 4]])
+    video = tmp_path / "moved.mkv"
+    with VideoWriter(video, fps=25, size=(160, 120), lossless=True) as writer:
+        for _ in range(3):
+            writer.write(cv2.warpAffine(template, shift, (160, 120), borderMode=cv2.BORDER_REFLECT))
+    mask = np.zeros((120, 160), bool)
+    mask[20:100, 30:130] = True
+    box = (50, 70, 110, 100)
+    corpus_points = np.column_stack([np.linspace(55, 105, 48), np.linspace(72, 98, 48)])
+    crops, points = real_speaker.real_video_in_crop(video, template, mask, box, np.stack([corpus_points + [6, 4]] * 3))
+    expected = template[70:100, 50:110].astype(np.float32) / 255
+    assert crops.shape == (3, 30, 60, 3)
+    assert np.abs(crops - expected).mean() < 0.01
+    np.testing.assert_allclose(points, np.stack([corpus_points - [50, 70]] * 3), atol=0.1)

@@ -12,8 +12,8 @@ name. The independent estimate of what his lips did is a face landmark detector 
   correlation with the drive path (lip opening, and the example weights averaged over the examples that move);
 - **tracking**: the workflow's 48 tracked points of the video against the detector's, in % of the inter-ocular
   distance (outer eye corners);
-- **synthesized mouth**: the sentence's real video brought into the corpus's stabilized frame (its own head motion,
-  then its first frame registered to the corpus's first stabilized frame), cropped to the mouth box and measured
+- **synthesized mouth**: the sentence's real video brought into the corpus's stabilized frame (as the stabilize
+  stage brings in another take of the corpus), cropped to the mouth box and measured
   against the synthesized mouth with :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the detector's points
   standing in for the true ones.
 
@@ -234,24 +234,24 @@ def summarize(per_sentence):
     return out
 
 
-def real_video_in_crop(video_path, template, face_mask, box, reference_points, video_points):
+def real_video_in_crop(video_path, template, face_mask, box, video_points):
     """A real video of a test sentence in the corpus's stabilized frame: mouth crops and the detector's points.
 
-    The video's head motion against its own first frame comes from the stabilize stage's estimator (its own head
-    mask); its first frame is registered to the corpus's first stabilized frame by ECC on the corpus's head mask
-    outside the mouth box, started from the similarity between the two frames' detected head points (eyes, nose).
+    The video is brought in as the stabilize stage brings in each take of the corpus
+    (:func:`talkmesh.corpus.stabilize.estimate_head_motion` with the corpus's first frame as the reference and the
+    video as a second take): its first frame by the similarity taking the reference's face box onto its own, its
+    other frames by dense flow in the corpus's head mask against that frame. (An ECC homography of the first frame
+    on the head mask, which serves the studio's renders, diverged on GRID's flat forehead: a scale of 400.)
 
     Parameters
     ----------
     video_path : str or Path
     template : (H, W, 3) uint8
-        The corpus's first stabilized frame (analysis size).
+        The corpus's first stabilized frame (analysis size), which is its first frame.
     face_mask : (H, W) bool
         The corpus's head mask.
     box : (4,) int
         The mouth box ``x0, y0, x1, y1``.
-    reference_points : (48, 2) float
-        The corpus's first-frame points, in analysis pixels.
     video_points : (T, 48, 2) float
         The detector's points on the video, in its own pixels (NaN where no face).
 
@@ -262,37 +262,26 @@ def real_video_in_crop(video_path, template, face_mask, box, reference_points, v
     points : (T, 48, 2) float64
         The detector's points in crop pixels (NaN where no face).
     """
+    import itertools
+
     import cv2
 
     from talkmesh.corpus import face_regions, stabilize
-    from talkmesh.corpus.homography import stabilize_points
     from talkmesh.io.video import VideoReader
     from talkmesh.mmm.morphable import to_float_image
-    from talkmesh.report.mouth_metrics import _apply_inverse, register_first_frame, to_analysis_pixels
-    from talkmesh.tracking.point_sets import HEAD_POINTS
+    from talkmesh.report.mouth_metrics import _apply_inverse, to_analysis_pixels
 
     size = (template.shape[1], template.shape[0])
     source = [frame for _, _, frame in VideoReader(video_path)]
     full = (source[0].shape[1], source[0].shape[0])
     frames = [cv2.resize(frame, size, interpolation=cv2.INTER_AREA) for frame in source]
-    motion = stabilize.estimate_head_motion(iter(frames), face_regions.head_mask(frames[0], source=video_path),
-                                            analysis_size=size, source=str(video_path))
+    motion = stabilize.estimate_head_motion(itertools.chain([template], frames), np.asarray(face_mask, bool),
+                                            analysis_size=size, source=str(video_path), clip_starts=(0, 1))
     points = to_analysis_pixels(video_points, full, size)
-    first = np.flatnonzero(np.isfinite(points).all(axis=(1, 2)))[0]
-    # the start is a similarity on the points that move with the head only: a homography through all 48 would
-    # take the detector's errors and the two expressions for perspective
-    head = list(HEAD_POINTS)
-    similarity, _ = cv2.estimateAffinePartial2D(np.asarray(reference_points, np.float64)[head],
-                                                stabilize_points(points[first], motion.homographies[first])[head])
-    start = np.vstack([similarity, [0.0, 0.0, 1.0]])
-    mask = np.asarray(face_mask, bool).copy()
     x0, y0, x1, y1 = (int(v) for v in box)
-    mask[y0:y1, x0:x1] = False
-    align = register_first_frame(template, frames[0], mask, start)
     crops = np.empty((len(frames), y1 - y0, x1 - x0, 3), np.float32)
     out = np.full((len(frames), 48, 2), np.nan)
-    for index, frame in enumerate(frames):
-        homography = motion.homographies[index] @ align
+    for index, (frame, homography) in enumerate(zip(frames, motion.homographies[1:])):
         still = stabilize.stabilize_frame(frame, homography)
         crops[index] = to_float_image(np.ascontiguousarray(face_regions.crop_box(still, box)))
         if np.isfinite(points[index]).all():

@@ -90,8 +90,7 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     box = np.asarray(motion["mouth_box"])
     reference = to_analysis_pixels(load_points(paths["points"]), info["source_size"], info["analysis_size"])
     template = next(iter(VideoReader(paths["stabilized"])))[2]
-    real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box,
-                                                              reference, detected)
+    real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box, detected)
     phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
                                                        real_speaker.frame_times_s(len(detected), video_fps))]
     thresholds = measure_closure_thresholds(paths["morphable"], paths["analysis"], paths["corpus_labels"],
