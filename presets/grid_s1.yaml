@@ -4,8 +4,9 @@
 # Training: the 50 clips at positions 0, 5, 10, ... of the 250 sorted by name (150 s, 3,750 frames), each with
 # its .align word timing (the words to align, and a known alignment for results/metrics/align.json).
 # Test sentences: the 5 clips at positions 2, 52, 102, 152, 202, never in training: their audio and words as
-# utterances (the speech path), their video as drive videos of the same name (tracking and MeshIK on his real
-# face), and results/metrics/real_speaker.json measures the one against the other.
+# utterances (the speech path; their words from their .align files, whose timing only measures the alignment),
+# their video as drive videos of the same name (tracking and MeshIK on his real face), and
+# results/metrics/real_speaker.json measures the one against the other.
 # Example meshes: the ICT Face Model's neutral and 57 expressions (MIT licence), decimated to 3,200 vertices;
 # its feature vertices come from its iBUG-68 list (vertex_indices.json beside the neutral).
 
@@ -130,11 +131,11 @@ stabilize:
   size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3
 
 utterances:
-  bbas2p: {audio: ../shared/data/video/grid_s1/video/bbas2p.mpg, transcript: "bin blue at s two please"}
-  bwbt7s: {audio: ../shared/data/video/grid_s1/video/bwbt7s.mpg, transcript: "bin white by t seven soon"}
-  lriyzn: {audio: ../shared/data/video/grid_s1/video/lriyzn.mpg, transcript: "lay red in y zero now"}
-  pgwr5s: {audio: ../shared/data/video/grid_s1/video/pgwr5s.mpg, transcript: "place green with r five soon"}
-  sgac3s: {audio: ../shared/data/video/grid_s1/video/sgac3s.mpg, transcript: "set green at c three soon"}
+  bbas2p: {audio: ../shared/data/video/grid_s1/video/bbas2p.mpg, transcript: ../shared/data/video/grid_s1/align/bbas2p.align}
+  bwbt7s: {audio: ../shared/data/video/grid_s1/video/bwbt7s.mpg, transcript: ../shared/data/video/grid_s1/align/bwbt7s.align}
+  lriyzn: {audio: ../shared/data/video/grid_s1/video/lriyzn.mpg, transcript: ../shared/data/video/grid_s1/align/lriyzn.align}
+  pgwr5s: {audio: ../shared/data/video/grid_s1/video/pgwr5s.mpg, transcript: ../shared/data/video/grid_s1/align/pgwr5s.align}
+  sgac3s: {audio: ../shared/data/video/grid_s1/video/sgac3s.mpg, transcript: ../shared/data/video/grid_s1/align/sgac3s.align}
 
 drive:
   bbas2p: {video: ../shared/data/video/grid_s1/video/bbas2p.mpg, points: null}

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from talkmesh.io.textgrid import Alignment, Segment, write_textgrid
+from talkmesh.io.textgrid import Alignment, Segment, read_textgrid, write_textgrid
 from talkmesh.report.corpus_metrics import known_alignment_metrics
 
 KNOWN = [(0.50, 0.80, "bin"), (0.80, 1.10, "blue"), (1.10, 1.40, "now")]  # seconds from each clip's start
@@ -49,3 +49,21 @@ def test_a_corpus_without_known_timing_cannot_be_measured(tmp_path):
     info.write_text(json.dumps(data))
     with pytest.raises(ValueError, match="no clip has a .align transcript"):
         known_alignment_metrics(textgrid, info)
+
+
+def test_an_utterance_with_a_known_word_timing_has_its_alignment_measured_and_its_words_read_from_it(tmp_path):
+    from talkmesh.corpus.takes import transcript_arguments
+    from talkmesh.report.corpus_metrics import utterance_alignment_metrics
+
+    textgrid, _ = corpus(tmp_path, [0.0] * 6)  # take 0's words are the known timing; take 1's lie 2 s later
+    words = read_textgrid(textgrid).words[:3]
+    # the boundary between "blue" and "now" lies 50 ms late
+    words[1] = Segment(words[1].start_s, words[1].end_s + 0.05, words[1].label)
+    words[2] = Segment(words[2].start_s + 0.05, words[2].end_s, words[2].label)
+    write_textgrid(textgrid, Alignment(words=words, phones=[], duration_s=2.0))
+    figures = utterance_alignment_metrics(textgrid, tmp_path / "clip0.align")
+    assert figures["alignment_word_boundaries"] == 6
+    assert figures["alignment_word_boundaries_within_40ms"] == pytest.approx(4 / 6)  # blue's end, now's start
+    assert figures["alignment_word_boundary_error_max_ms"] == pytest.approx(50, abs=1e-6)
+    # the aligner is given the words only, never the timing
+    assert transcript_arguments(tmp_path / "clip0.align") == {"transcript": "bin blue now"}

@@ -149,3 +149,13 @@ def test_a_real_video_is_brought_into_the_corpus_frame_as_another_take(tmp_path)
     assert crops.shape == (3, 30, 60, 3)
     assert np.abs(crops - expected).mean() < 0.01
     np.testing.assert_allclose(points, np.stack([corpus_points - [50, 70]] * 3), atol=0.1)
+
+
+def test_the_alignment_s_summary_is_weighted_by_word_boundaries_over_the_sentences_that_have_a_timing():
+    summary = real_speaker.summarize({
+        "a": {"frames": 30, "alignment_word_boundaries_within_40ms": 1.0, "alignment_word_boundaries": 12},
+        "b": {"frames": 90, "alignment_word_boundaries_within_40ms": 0.5, "alignment_word_boundaries": 4},
+        "c": {"frames": 10}})
+    assert summary["alignment_word_boundaries"] == 16 and summary["frames"] == 130
+    assert summary["alignment_word_boundaries_within_40ms"] == pytest.approx(14 / 16)
+    assert summary["alignment_word_boundaries_within_40ms_worst"] == 0.5

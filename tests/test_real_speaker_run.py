@@ -19,14 +19,15 @@ EXPRESSIONS = ["jawOpen", "mouthClose", "mouthFunnel", "mouthPucker", "mouthSmil
 def grid_run(repo_root, tmp_path_factory):
     grid, ict = real_data("video", "grid_s1"), real_data("meshes", "ict-facekit")
     preset = yaml.safe_load((repo_root / "presets/grid_s1.yaml").read_text())
-    words = preset["utterances"][TEST]["transcript"]
+    assert preset["utterances"][TEST]["transcript"].endswith(f"align/{TEST}.align")
     config = {
         "corpus": {"video": [str(grid / "video" / f"{name}.mpg") for name in TRAIN], "transcript": str(grid / "align")},
         "meshes": {"examples": [str(ict / "generic_neutral_mesh.obj")]
                    + [str(ict / "expressions" / f"{name}.obj") for name in EXPRESSIONS],
                    "reference": "generic_neutral_mesh", "simplify_to": 1500},
         "stabilize": {"size": [360, 288]}, "mmm": {"prototypes": 16, "analysis_chunks": 2}, "flow": {"chunks": 2},
-        "utterances": {TEST: {"audio": str(grid / "video" / f"{TEST}.mpg"), "transcript": words}},
+        "utterances": {TEST: {"audio": str(grid / "video" / f"{TEST}.mpg"),
+                              "transcript": str(grid / "align" / f"{TEST}.align")}},
         "drive": {TEST: {"video": str(grid / "video" / f"{TEST}.mpg"), "points": None}},
         "export": {"usd": False, "glb": True, "arkit_csv": False, "timeline": False, "preview": False},
     }
@@ -51,4 +52,9 @@ def test_a_few_grid_takes_give_a_real_speaker_s_measures(grid_run):
     assert real["sentences"] == 1 and real["frames"] == 75
     assert real["drive_opening_correlation"] > 0.7  # the drive path follows his lips
     assert real["track_landmark_distance_percent_iod"] < 6  # the detector itself is 3.1% from points by eye
+    # the sentence's words came from its .align file, whose timing then measures its alignment
+    assert real["alignment_word_boundaries"] == 12 and real["alignment_word_boundaries_within_40ms"] > 0.7
+    # its video, brought into the corpus's frame as the stabilize stage brings in a take, lies on the synthesized
+    # mouth (an ECC registration that diverged showed a cheek: 48 % of the mouth width, 16 dB)
+    assert real["synthesized_lip_landmark_error_percent"] < 10 and real["synthesized_mouth_psnr_db"] > 20
     assert (grid_run / f"drive/{TEST}/animation.glb").is_file() and (grid_run / f"speech/{TEST}/animation.glb").is_file()

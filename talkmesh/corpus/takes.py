@@ -368,7 +368,13 @@ def _transcript_arguments(take):
         return {"transcript": take.text}
     if take.transcript is None:
         return {}
-    path = Path(take.transcript)
+    return transcript_arguments(take.transcript)
+
+
+def transcript_arguments(path):
+    """``align``'s ``transcript`` or ``textgrid`` for a transcript file: a TextGrid as it is, the words of a
+    ``.align`` word timing (its timing is for measuring, never used), a text file as it is."""
+    path = Path(path)
     if path.suffix == ".TextGrid":
         return {"textgrid": path}
     if path.suffix == ".align":

@@ -97,3 +97,20 @@ def known_alignment_metrics(textgrid_path, info_path, tolerance_ms=40.0):
             "word_boundary_error_max_ms": float(errors.max()),
             "worst_clip_mean_error_ms": worst[0], "worst_clip": worst[1],
             "word_boundaries": int(len(errors)), "clips": measured}
+
+
+def utterance_alignment_metrics(textgrid_path, align_path, tolerance_ms=40.0):
+    """One utterance's alignment against its own word timing (a ``.align`` file), pairs matched by label as in
+    `talkmesh.corpus.align.boundary_errors_ms`.
+
+    Returns
+    -------
+    dict
+        ``alignment_word_boundaries_within_40ms`` (fraction; named after ``tolerance_ms``),
+        ``alignment_word_boundary_error_mean_ms``, ``..._max_ms`` and ``alignment_word_boundaries``.
+    """
+    errors = boundary_errors_ms(read_textgrid(textgrid_path), read_align(align_path)).words_ms
+    return {f"alignment_word_boundaries_within_{tolerance_ms:g}ms": float(np.mean(errors <= tolerance_ms)),
+            "alignment_word_boundary_error_mean_ms": float(errors.mean()),
+            "alignment_word_boundary_error_max_ms": float(errors.max()),
+            "alignment_word_boundaries": int(len(errors))}

@@ -207,6 +207,9 @@ def tracking_against_landmarks(tracked, detected):
 def summarize(per_sentence):
     """Frame-weighted means over the test sentences, and the worst sentence of each correlation and distance.
 
+    The alignment's figures (``alignment_``, on the sentences that have a known word timing) are weighted by
+    their word boundaries instead, whose count is summed.
+
     Parameters
     ----------
     per_sentence : dict of str to dict
@@ -219,15 +222,21 @@ def summarize(per_sentence):
     names = sorted(per_sentence)
     frames = np.array([per_sentence[name]["frames"] for name in names], float)
     out = {"sentences": len(names), "frames": int(frames.sum())}
-    for key in per_sentence[names[0]]:
+    for key in dict.fromkeys(key for name in names for key in per_sentence[name]):
         if key == "frames":
             continue
-        values = np.array([per_sentence[name][key] for name in names], float)
+        having = [index for index, name in enumerate(names) if key in per_sentence[name]]
+        values = np.array([per_sentence[names[index]][key] for index in having], float)
+        if key == "alignment_word_boundaries":
+            out[key] = int(values.sum())
+            continue
         if key.endswith("lag_frames"):
             out[key + "_max_abs"] = int(np.max(np.abs(values)))
             continue
-        out[key] = float(np.average(values, weights=frames))
-        if key.endswith("correlation"):
+        weights = (np.array([per_sentence[names[index]]["alignment_word_boundaries"] for index in having], float)
+                   if key.startswith("alignment_") else frames[having])
+        out[key] = float(np.average(values, weights=weights))
+        if key.endswith("correlation") or "_within_" in key:
             out[key + "_worst"] = float(values.min())
         elif "distance" in key:
             out[key + "_worst"] = float(values.max())

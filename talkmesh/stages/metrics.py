@@ -52,7 +52,8 @@ def metrics_real_sentence(paths, speech_fps, out_path):
         synthesized mouth ``morphable``, ``mouth``, ``parameters`` (and the viseme-lookup baseline's ``baseline_mouth``,
         ``baseline_parameters``), ``stabilized``, ``motion``, ``info``,
         ``points`` (the corpus's first-frame points), ``analysis`` (the corpus's MMM analysis chunks, for the
-        closed-lip thresholds learnt from the corpus).
+        closed-lip thresholds learnt from the corpus), and with ``known_timing`` (the sentence's own word timing,
+        a ``.align`` file) its ``alignment`` (TextGrid) measured against it.
     speech_fps : float
         Frame rate of the speech meshes and the synthesized mouth.
 
@@ -62,13 +63,15 @@ def metrics_real_sentence(paths, speech_fps, out_path):
         Flat figures: speech, drive and mean-viseme lip opening against the detector's, speech against drive,
         tracking against the detector (% of the inter-ocular distance), the synthesized mouth against the real
         one and the viseme-lookup baseline's (``synthesized_``, ``viseme_lookup_`` and the figures of :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the
-        /p b m/ closures judged by the corpus's own closed-lip thresholds).
+        /p b m/ closures judged by the corpus's own closed-lip thresholds), and the alignment's (``alignment_``,
+        :func:`talkmesh.report.corpus_metrics.utterance_alignment_metrics`).
     """
     from talkmesh.io.records import read_npz
     from talkmesh.io.textgrid import read_frame_labels
     from talkmesh.io.video import VideoReader
     from talkmesh.mmm import morphable
     from talkmesh.report import real_speaker
+    from talkmesh.report.corpus_metrics import utterance_alignment_metrics
     from talkmesh.report.mouth_metrics import measure_closure_thresholds, to_analysis_pixels
     from talkmesh.tracking.point_sets import load_points
 
@@ -103,6 +106,9 @@ def metrics_real_sentence(paths, speech_fps, out_path):
         mouth = real_speaker.mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points,
                                                  video_fps, reference - box[:2], phones, thresholds)
         figures.update({f"{name}_{key}": value for key, value in mouth.items() if key != "frames"})
+    known = paths.get("known_timing")
+    if known:
+        figures.update(utterance_alignment_metrics(paths["alignment"], known if isinstance(known, str) else known[0]))
     write_json(out_path, figures)
     return figures
 

@@ -4,7 +4,7 @@ import glob
 from pathlib import Path
 
 from talkmesh.core.settings import meshik_settings, validate_config
-from talkmesh.corpus.takes import resolve_takes, take_settings, transcript_files
+from talkmesh.corpus.takes import TRANSCRIPT_SUFFIXES, resolve_takes, take_settings, transcript_files
 from talkmesh.stages.code import library_digest
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
@@ -97,15 +97,21 @@ def utterance_audio(wildcards):
 
 
 def utterance_transcript_file(wildcards):
-    """The transcript as a file input when it names one (the demo's do), else nothing."""
+    """The transcript as a file input when it names one (.txt, .TextGrid or .align; the demo's do), else nothing."""
     transcript = UTTERANCES[wildcards.utt].get("transcript")
-    return [transcript] if transcript and Path(transcript).suffix in (".txt", ".TextGrid") else []
+    return [transcript] if transcript and Path(transcript).suffix in TRANSCRIPT_SUFFIXES else []
 
 
 def utterance_transcript_text(wildcards):
     """An inline transcript given in the config, or None."""
     transcript = UTTERANCES[wildcards.utt].get("transcript")
-    return None if not transcript or Path(transcript).suffix in (".txt", ".TextGrid") else transcript
+    return None if not transcript or Path(transcript).suffix in TRANSCRIPT_SUFFIXES else transcript
+
+
+def utterance_known_timing(wildcards):
+    """The utterance's own word timing when its transcript is a .align file (to measure the alignment), else nothing."""
+    transcript = UTTERANCES[wildcards.utt].get("transcript")
+    return [transcript] if transcript and Path(transcript).suffix == ".align" else []
 
 
 def flow_chunk_files(wildcards=None):

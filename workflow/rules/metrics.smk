@@ -169,6 +169,8 @@ rule metrics_real_sentence:
         video=lambda wildcards: DRIVE[wildcards.utt]["video"],
         speech_weights="results/speech/{utt}/weights.npz",
         speech_labels="results/speech/{utt}/frame_phones.tsv",
+        alignment="results/speech/{utt}/alignment.TextGrid",
+        known_timing=utterance_known_timing,
         drive_weights="results/drive/{utt}/weights.npz",
         drive_track="results/drive/{utt}/track.npz",
         examples="results/meshik/examples.npz",
