@@ -3,6 +3,9 @@
     python -m benchmarks.run long_corpus                  # runs in $TALKMESH_LONG_DIR (default /tmp/talkmesh-long)
     python benchmarks/long_corpus.py --folder /tmp/x      # the same, elsewhere
     python benchmarks/long_corpus.py --collect-only       # re-read a finished (or interrupted) run's figures
+    python benchmarks/long_corpus.py --seconds 90 --folder /tmp/main-job   # the main job as the README runs it
+    python benchmarks/long_corpus.py --configfile presets/grid_s1.yaml --folder .   # the real-speaker preset, here:
+                                                              # results/benchmarks/workflow_grid_s1.json
 
 Runs ``snakemake all --cores 2`` on the defaults (640x480 demo, the default chunk counts) with
 ``demo.seconds: 600``, then reads Snakemake's per-job ``benchmark:`` files (results/benchmarks/**.tsv in the
@@ -30,11 +33,21 @@ LIMIT_MIB = 4096
 DEFAULT_FOLDER = Path(os.environ.get("TALKMESH_LONG_DIR", "/tmp/talkmesh-long"))
 
 
-def run_workflow(folder, seconds, cores):
-    """Run the whole workflow in ``folder``; return (wall seconds, snakemake's exit code)."""
+def settings_file(folder, seconds, configfile=None):
+    """The configfile the run uses: ``configfile`` as given, else ``long.yaml`` written in ``folder``, setting the
+    demo's length."""
+    if configfile is not None:
+        return Path(configfile).resolve()
     folder.mkdir(parents=True, exist_ok=True)
     settings = folder / "long.yaml"
     settings.write_text(f"demo:\n  seconds: {seconds}\n")
+    return settings
+
+
+def run_workflow(folder, settings, cores):
+    """Run the whole workflow in ``folder`` with the configfile ``settings``; return (wall seconds, snakemake's exit
+    code)."""
+    folder.mkdir(parents=True, exist_ok=True)
     command = ["snakemake", "all", "-s", str(ROOT / "Snakefile"), "--directory", str(folder), "--cores", str(cores),
                "--configfile", str(settings), "--rerun-incomplete", "--keep-going"]
     start = time.monotonic()
@@ -43,10 +56,10 @@ def run_workflow(folder, seconds, cores):
     return time.monotonic() - start, code
 
 
-def planned_jobs(folder):
+def planned_jobs(folder, settings):
     """From a dry run of the folder with everything forced: ({benchmark file: rule}, {rule: declared mem_mb})."""
     result = subprocess.run(["snakemake", "all", "-n", "-F", "-s", str(ROOT / "Snakefile"), "--directory", str(folder),
-                             "--cores", "2", "--configfile", str(folder / "long.yaml")], capture_output=True, text=True)
+                             "--cores", "2", "--configfile", str(settings)], capture_output=True, text=True)
     rules, declared, rule = {}, {}, None
     for line in result.stdout.splitlines():
         words = line.strip().split()
@@ -86,15 +99,19 @@ def main(argv=None):
     parser.add_argument("--seconds", type=float, default=SECONDS)
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--collect-only", action="store_true", help="do not run, only read the folder's figures")
+    parser.add_argument("--configfile", type=Path, help="run this config instead of the demo (--seconds is then unused; "
+                                                         "its relative paths are from --folder)")
     args = parser.parse_args(argv if argv is not None else [])
-    figures = {"folder": str(args.folder), "corpus_seconds": args.seconds, "cores": args.cores,
+    settings = settings_file(args.folder, args.seconds, args.configfile)
+    figures = {"folder": str(args.folder), "configfile": str(settings),
+               "corpus_seconds": None if args.configfile else args.seconds, "cores": args.cores,
                "note": "one run on a shared 2-core machine; other jobs ran at the same time"}
     if not args.collect_only:
-        wall_s, code = run_workflow(args.folder, args.seconds, args.cores)
+        wall_s, code = run_workflow(args.folder, settings, args.cores)
         figures.update(total_wall_s=round(wall_s, 1), snakemake_exit_code=code)
     with open(args.folder / "results" / "corpus" / "info.json") as stream:
         figures["corpus_frames"] = json.load(stream)["frame_count"]
-    rules, declared = planned_jobs(args.folder)
+    rules, declared = planned_jobs(args.folder, settings)
     stages = stage_figures(args.folder, rules)
     for rule, stage in stages.items():
         stage["declared_mem_mb"] = declared.get(rule)
@@ -106,7 +123,8 @@ def main(argv=None):
     over = [rule for rule, stage in stages.items()
             if stage["declared_mem_mb"] is not None and stage["peak_rss_mib"] > stage["declared_mem_mb"]]
     figures["rules_above_their_declared_memory"] = over
-    return write_result("long_corpus", figures)
+    # another config's figures are kept apart: results/benchmarks/workflow_<config name>.json
+    return write_result(f"workflow_{args.configfile.stem}" if args.configfile else "long_corpus", figures)
 
 
 if __name__ == "__main__":
