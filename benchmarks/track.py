@@ -9,7 +9,8 @@ demo``). Prints the figures and writes ``results/benchmarks/track.json``:
 - per region (inner lips and the rest), the eye tops in blinks (frames where an eye's true opening is under
   60 % of its median), and the same figures for variants: chained only (the keyframe alignment never
   accepted), without the one-sided windows of the boundary points, without the outer lip points' place
-  along the lip (``outer_lip_spacing=0``), and without the eyelids' own prediction (``lid_windows=False``).
+  along the lip (``outer_lip_spacing=0``) or across it (``outer_lip_across=0``), and without the eyelids' own
+  prediction (``lid_windows=False``).
 """
 import sys
 import time
@@ -68,6 +69,7 @@ def main():
     figures["chained_only"] = measure(videos, min_template_correlation=2.0)
     figures["without_boundary_windows"] = measure(videos, boundary_windows=False)
     figures["without_outer_lip_spacing"] = measure(videos, outer_lip_spacing=0)
+    figures["without_outer_lip_across"] = measure(videos, outer_lip_across=0)
     figures["without_lid_windows"] = measure(videos, lid_windows=False)
     return write_result("track", figures)
 

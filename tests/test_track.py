@@ -378,6 +378,32 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
     np.testing.assert_allclose(places[row], lowered[middle], atol=1e-6)
 
 
+def test_an_outer_lip_point_lost_below_its_lip_is_put_back_across_it():
+    keyframe_points = _mouth_layout()
+    # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
+    posed = keyframe_points.copy()
+    posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
+    posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
+    moved, linear = _turned(posed)
+    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
+    rows, neighbours, places = prior.across_outer_lip(moved)
+    assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
+    middle = list(rows).index(FEATURE_INDEX["lip_outer_lower_middle"])
+    assert sorted(neighbours[middle].tolist()) == [FEATURE_INDEX["lip_outer_lower_4"], FEATURE_INDEX["lip_outer_lower_2"]]
+    # the true layout keeps its places, but at the corners, which stay while the lower lip drops between them
+    inside = ~np.isin(neighbours, point_sets.MOUTH_CORNERS).any(axis=1)
+    np.testing.assert_allclose(places[inside], moved[rows[inside]], atol=1e-6)
+    # a lower lip point 15 px below its lip (studio seed 4's 90 s corpus, for 2,000 frames) goes back to it
+    point = FEATURE_INDEX["lip_outer_lower_4"]
+    lost = moved.copy()
+    lost[point] += linear @ (2.0, 15.0)
+    rows, neighbours, places = prior.across_outer_lip(lost)
+    row = list(rows).index(point)
+    np.testing.assert_allclose(places[row], moved[point] + linear @ (2.0, 0.0), atol=1e-6)  # across only
+    apart = ~np.isin(neighbours, [point]).any(axis=1) & inside & (rows != point)
+    np.testing.assert_allclose(places[apart], lost[rows[apart]], atol=1e-6)  # the points it is no neighbour of
+
+
 def test_an_inner_corner_left_behind_follows_its_outer_corner_not_the_other_way():
     keyframe_points = _mouth_layout()
     moved, linear = _turned(keyframe_points)

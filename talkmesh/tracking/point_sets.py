@@ -73,6 +73,11 @@ LIP_THICKNESS = (
 # points' motion since the keyframe gives it.
 OUTER_LIP_SPACING = tuple(((row,), tuple(i for i in OUTER_LIP if i != row)) for row in OUTER_LIP
                           if row not in MOUTH_CORNERS)
+# Across the lip, an outer lip point its alignment did not confirm, between two neighbours on the outer contour that
+# were confirmed, keeps its keyframe offset from the chord between them.
+_OUTER_CONTOUR = (*range(18, 30),)  # right corner, upper lip to the left corner, lower lip back
+OUTER_LIP_NEIGHBOURS = tuple((row, (_OUTER_CONTOUR[k - 1], _OUTER_CONTOUR[(k + 1) % len(_OUTER_CONTOUR)]))
+                             for k, row in enumerate(_OUTER_CONTOUR) if row not in MOUTH_CORNERS)
 # Along the eye, each eyelid point keeps its keyframe offset from the middle of its eye's corners: a lid moves
 # up and down over the eye, not along it.
 LID_CORNERS = tuple((FEATURE_INDEX[f"{side}_eye_{lid}"], (FEATURE_INDEX[f"{side}_eye_outer"],
@@ -166,6 +171,7 @@ class TrackerSettings:
     unconfirmed_shape_factor: float = 2.0
     unconfirmed_corner_factor: float = 0.0
     outer_lip_spacing: float = 1.0
+    outer_lip_across: float = 2.0
     lid_spacing: float = 1.0
     lid_windows: bool = True
     recovery_interval: int = 5

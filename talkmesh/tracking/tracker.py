@@ -56,6 +56,12 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    together (the upper lip's middle point 5-12 px sideways in 19-28 frames of each demo held-out sentence,
    flagged aligned); this is checked first, since the inner lips follow the outer contour. A factor of 1 gave
    the lower point error on the demo's held-out renders (0.419 px, against 0.428 at 2 and 0.432 without).
+   Across the lip, an outer lip point its alignment did not confirm, between two neighbours on the contour
+   that were confirmed, keeps its keyframe offset from the chord between them, within ``outer_lip_across``
+   times the distance (0 turns this off): studio seed 4's 90 s corpus lost a lower lip point 15 px below
+   the lip, unaligned, for 2,000 frames (corpus point error 0.835 px, mouth 1.55 px); with a factor of 2 it
+   was 0.494 px (mouth 0.732 px), and the other nine corpora of seeds 1-5 at 45 and 90 s were unchanged to
+   the thousandth of a pixel (1.5: seed 2 at 90 s 0.635 to 0.654 px in the mouth, seed 5 0.605 to 0.610 px).
    The eyelid points likewise keep, along the eye, their keyframe offset from the middle of its corners
    (``lid_spacing``): a lid moves across the eye, and its edge looks alike along it.
 4. **Recovery with the landmark detector** (:mod:`talkmesh.tracking.recovery`): every ``recovery_interval``
@@ -100,6 +106,7 @@ from talkmesh.tracking.point_sets import (
     LIP_THICKNESS,
     LOST,
     MOUTH_POINTS,
+    OUTER_LIP_NEIGHBOURS,
     OUTER_LIP_SPACING,
     PAIRED_LIDS,
     POINT_COUNT,
@@ -325,8 +332,8 @@ class _Stepper:
 
     def keep_shape(self, current, keyframe, affine, estimate, flags):
         """Bring points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the outer
-        lip points along the lip (from the rest of the outer contour) and the eyelids along the eye (from its
-        corners), then the outer corners (from the inner corners where both were aligned, else from the outer
+        lip points along the lip (from the rest of the outer contour) and, unaligned between aligned neighbours,
+        across it (from those neighbours), and the eyelids along the eye (from its corners), then the outer corners (from the inner corners where both were aligned, else from the outer
         lip), the inner corners (from the outer corners) and the inner lips (from their outer lip, where that
         was aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
@@ -334,6 +341,12 @@ class _Stepper:
             rows, places = prior.along_outer_lip(estimate)
             self.realign(current, keyframe, affine, estimate, flags, rows, places,
                          self.s.outer_lip_spacing * prior.limit)
+        if self.s.outer_lip_across:
+            rows, neighbours, places = prior.across_outer_lip(estimate)
+            confirmed = (flags & REFINED) != 0
+            guided = ~confirmed[rows] & confirmed[neighbours].all(axis=1)
+            self.realign(current, keyframe, affine, estimate, flags, rows[guided], places[guided],
+                         self.s.outer_lip_across * prior.limit)
         if self.s.lid_spacing:
             rows, places = prior.along_eye(estimate)
             self.realign(current, keyframe, affine, estimate, flags, rows, places, self.s.lid_spacing * prior.limit)
@@ -436,7 +449,21 @@ class _ShapePrior:
         """Outer lip points (corners left out) moved along the lip to where the rest of the outer contour puts
         them (:data:`OUTER_LIP_SPACING`), along the head's x axis only: (rows (10,), places (10, 2))."""
         rows, carried = _supported_starts(self.keyframe, estimate, OUTER_LIP_SPACING)
-        return rows, self.along_x(estimate, rows, carried)
+        return rows, self.along_axis(estimate, rows, carried)
+
+    def across_outer_lip(self, estimate):
+        """Outer lip points (corners left out) moved across the lip to their keyframe offset from the chord
+        between their neighbours on the outer contour (:data:`OUTER_LIP_NEIGHBOURS`), along the head's y axis
+        only: (rows (10,), neighbours (10, 2), places (10, 2)).
+
+        Studio seed 4's 90 s corpus lost a lower lip point 15 px below the lip, unaligned, for 2,000 frames."""
+        rows = np.array([row for row, _ in OUTER_LIP_NEIGHBOURS])
+        neighbours = np.array([pair for _, pair in OUTER_LIP_NEIGHBOURS])
+        first, chord = self.keyframe[neighbours[:, 0]], np.diff(self.keyframe[neighbours], axis=1)[:, 0]
+        share = np.clip(((self.keyframe[rows] - first) * chord).sum(axis=1)
+                        / np.maximum((chord ** 2).sum(axis=1), 1e-12), 0, 1)
+        carried = self.carried(neighbours, np.column_stack([1 - share, share]), rows, estimate)
+        return rows, neighbours, self.along_axis(estimate, rows, carried, (0.0, 1.0))
 
     def along_eye(self, estimate):
         """Eyelid points moved along the eye to their keyframe offset from the middle of its corners
@@ -447,11 +474,12 @@ class _ShapePrior:
         rows = np.array([row for row, _ in LID_CORNERS])
         anchors = np.array([corners for _, corners in LID_CORNERS])
         carried = self.carried(anchors, np.full(anchors.shape, 0.5), rows, estimate)
-        return rows, self.along_x(estimate, rows, carried)
+        return rows, self.along_axis(estimate, rows, carried)
 
-    def along_x(self, estimate, rows, places):
-        """The points ``rows`` (r,) moved to their ``places`` (r, 2) along the head's x axis only: (r, 2)."""
-        along = self.turn @ (1.0, 0.0)
+    def along_axis(self, estimate, rows, places, axis=(1.0, 0.0)):
+        """The points ``rows`` (r,) moved to their ``places`` (r, 2) along one of the head's axes only (x by
+        default, turned with the head): (r, 2)."""
+        along = self.turn @ np.asarray(axis, np.float64)
         along /= max(np.linalg.norm(along), 1e-12)
         return estimate[rows] + ((places - estimate[rows]) @ along)[:, None] * along
 
