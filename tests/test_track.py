@@ -351,14 +351,19 @@ def test_eyelids_follow_a_blink_in_a_studio_render(rig):
     assert full.mean() > 2 * error.mean()
 
 
-def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
+def _widened_and_opened():
+    """The mouth layout under a head turn and zoom, widened 10 % and opened (the lower lip drops 9 px):
+    (points (48, 2), the turn's linear part (2, 2), the shape prior from the layout as keyframe)."""
     keyframe_points = _mouth_layout()
-    # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
     posed = keyframe_points.copy()
     posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
     posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
     moved, linear = _turned(posed)
-    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
+    return moved, linear, tracker._ShapePrior(keyframe_points, moved, 0.025)
+
+
+def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour():
+    moved, linear, prior = _widened_and_opened()
     rows, places = prior.along_outer_lip(moved)
     assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
     np.testing.assert_allclose(places, moved[rows], atol=1e-6)  # the true layout keeps its places
@@ -379,13 +384,7 @@ def test_an_outer_lip_point_that_slid_along_the_lip_is_put_back_in_the_contour()
 
 
 def test_an_outer_lip_point_lost_below_its_lip_is_put_back_across_it():
-    keyframe_points = _mouth_layout()
-    # the head turns and zooms, the mouth widens 10 % and opens (the lower lip drops 9 px)
-    posed = keyframe_points.copy()
-    posed[18:38, 0] = 312 + 1.1 * (posed[18:38, 0] - 312)
-    posed[[25, 26, 27, 28, 29, 35, 36, 37]] += (0.0, 9.0)
-    moved, linear = _turned(posed)
-    prior = tracker._ShapePrior(keyframe_points, moved, 0.025)
+    moved, linear, prior = _widened_and_opened()
     rows, neighbours, places = prior.across_outer_lip(moved)
     assert sorted(rows.tolist()) == [19, 20, 21, 22, 23, 25, 26, 27, 28, 29]
     middle = list(rows).index(FEATURE_INDEX["lip_outer_lower_middle"])
