@@ -159,3 +159,15 @@ def test_the_alignment_s_summary_is_weighted_by_word_boundaries_over_the_sentenc
     assert summary["alignment_word_boundaries"] == 16 and summary["frames"] == 130
     assert summary["alignment_word_boundaries_within_40ms"] == pytest.approx(14 / 16)
     assert summary["alignment_word_boundaries_within_40ms_worst"] == 0.5
+
+
+def test_closures_are_counted_over_the_sentences_and_one_without_any_does_not_count_as_closed():
+    summary = real_speaker.summarize({
+        "a": {"frames": 75, "synthesized_closures_closed_fraction": 2 / 3, "synthesized_closures": 3},
+        "b": {"frames": 75, "synthesized_closures_closed_fraction": 0.5, "synthesized_closures": 2},
+        "c": {"frames": 75, "synthesized_closures_closed_fraction": 1.0, "synthesized_closures": 0}})
+    assert summary["synthesized_closures"] == 5
+    assert summary["synthesized_closures_closed_fraction"] == pytest.approx(3 / 5)
+    none = real_speaker.summarize({"c": {"frames": 75, "synthesized_closures_closed_fraction": 1.0,
+                                         "synthesized_closures": 0}})
+    assert none["synthesized_closures"] == 0 and "synthesized_closures_closed_fraction" not in none

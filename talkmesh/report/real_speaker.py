@@ -207,8 +207,9 @@ def tracking_against_landmarks(tracked, detected):
 def summarize(per_sentence):
     """Frame-weighted means over the test sentences, and the worst sentence of each correlation and distance.
 
-    The alignment's figures (``alignment_``, on the sentences that have a known word timing) are weighted by
-    their word boundaries instead, whose count is summed.
+    Counts are summed over the sentences. A share of /p b m/ closures closed is weighted by the closures (a
+    sentence without any does not count), the alignment's figures (``alignment_``, on the sentences that have a
+    known word timing) by their word boundaries.
 
     Parameters
     ----------
@@ -227,14 +228,18 @@ def summarize(per_sentence):
             continue
         having = [index for index, name in enumerate(names) if key in per_sentence[name]]
         values = np.array([per_sentence[names[index]][key] for index in having], float)
-        if key == "alignment_word_boundaries":
+        if key == "alignment_word_boundaries" or key.endswith("_closures"):
             out[key] = int(values.sum())
             continue
         if key.endswith("lag_frames"):
             out[key + "_max_abs"] = int(np.max(np.abs(values)))
             continue
-        weights = (np.array([per_sentence[names[index]]["alignment_word_boundaries"] for index in having], float)
-                   if key.startswith("alignment_") else frames[having])
+        count = ("alignment_word_boundaries" if key.startswith("alignment_")
+                 else key.removesuffix("_closed_fraction") if key.endswith("_closures_closed_fraction") else None)
+        weights = (frames[having] if count is None
+                   else np.array([per_sentence[names[index]][count] for index in having], float))
+        if not weights.any():
+            continue  # no closures in any sentence: nothing to measure
         out[key] = float(np.average(values, weights=weights))
         if key.endswith("correlation") or "_within_" in key:
             out[key + "_worst"] = float(values.min())
