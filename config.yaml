@@ -72,6 +72,7 @@ mmm:
     variance_pull: 0.01             # pull of the trained variances towards their sample values
     model: auto                     # phones to parameters (the speech model takes it too): phonemes (this section's trajectories, the paper's), phone_window (ridge regression from the phones within window_s of each frame) or auto, whichever is nearer the corpus's own test sentences (MMM: GRID s1 0.53 against 0.65, phone_window; demo 0.77 against 0.83, phonemes)
     window_s: 0.36                  # phone_window: the phones read this far either side of each frame, seconds
+    remove_take_means: true         # a corpus of many takes: each take's mean brought to the corpus's before training (another day's light, the head's place: 78 % of GRID s1's MMM shape variance); GRID s1's own test sentences 0.525 -> 0.517 (mouth), 0.617 -> 0.581 (speech model); one take: no change
     means_pull: null                # the mouth video's phone targets are the sample means, as in the paper; a number refits them through the trained smoother on the training sentences, held near the sample means by this weight in frames. Refitted (3), a 45 s corpus loses /p b m/ closures (studio seed 1, corpus test sentences 3 of 6 closed, 6 of 6 with the sample means; held-out 9/18 against 18/18; seed 0 closes 17/17 either way)
 
 export:              # the deliverables of every utterance and drive video (results/<kind>/<name>/)

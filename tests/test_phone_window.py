@@ -91,3 +91,18 @@ def test_a_model_file_of_unknown_kind_or_without_its_arrays_is_refused(tmp_path)
 
 def test_window_offsets_are_symmetric_frame_times():
     np.testing.assert_allclose(window_offsets(0.1, 30.0), np.array([-3, -2, -1, 0, 1, 2, 3]) / 30.0)
+
+
+def test_the_takes_of_a_corpus_of_many_are_brought_to_one_mean_and_one_take_is_left_alone():
+    from talkmesh.mmm.synthesis import without_take_means
+
+    rng = np.random.default_rng(0)
+    speech = rng.normal(size=(30, 4))
+    light = np.repeat([[0.0, 0, 0, 0], [5.0, -2, 0, 1], [-3.0, 0, 4, 0]], 10, axis=0)  # each take's own offset
+    moved = without_take_means(speech + light, clip_starts=[0, 10, 20])
+    for start in (0, 10, 20):
+        np.testing.assert_allclose(moved[start:start + 10].mean(0), (speech + light).mean(0), atol=1e-12)
+    # within a take nothing changes
+    np.testing.assert_allclose(np.diff(moved[10:20], axis=0), np.diff(speech[10:20], axis=0), atol=1e-12)
+    np.testing.assert_array_equal(without_take_means(speech, clip_starts=[0]), speech)
+    np.testing.assert_array_equal(without_take_means(speech), speech)

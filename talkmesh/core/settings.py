@@ -110,6 +110,7 @@ class TrajectorySettings:
     means_pull: float | None = None
     model: str = "auto"
     window_s: float = 0.36
+    remove_take_means: bool = True
 
     # keys of the config section that are not settings of this object
     OTHER_KEYS = ()

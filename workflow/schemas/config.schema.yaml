@@ -68,6 +68,7 @@ properties:
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
           model: {enum: [auto, phonemes, phone_window]}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2}
+          remove_take_means: {type: boolean}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
       weight_bounds:
         <<: &weight_bounds
@@ -155,6 +156,7 @@ properties:
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
           model: {enum: [auto, phonemes, phone_window], default: auto}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
+          remove_take_means: {type: boolean, default: true}
   export:
     type: object
     additionalProperties: false
