@@ -99,8 +99,9 @@ def main(argv=None):
     parser.add_argument("--seconds", type=float, default=SECONDS)
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--collect-only", action="store_true", help="do not run, only read the folder's figures")
-    parser.add_argument("--configfile", type=Path, help="run this config instead of the demo (--seconds is then unused; "
-                                                         "its relative paths are from --folder)")
+    parser.add_argument("--configfile", type=Path,
+                        help="run this config instead of the demo (--seconds is then unused; its relative paths are "
+                             "from --folder)")
     args = parser.parse_args(argv if argv is not None else [])
     settings = settings_file(args.folder, args.seconds, args.configfile)
     figures = {"folder": str(args.folder), "configfile": str(settings),

@@ -333,9 +333,9 @@ class _Stepper:
     def keep_shape(self, current, keyframe, affine, estimate, flags):
         """Bring points that broke a shape prior (:class:`_ShapePrior`) back where it allows: first the outer
         lip points along the lip (from the rest of the outer contour) and, unaligned between aligned neighbours,
-        across it (from those neighbours), and the eyelids along the eye (from its corners), then the outer corners (from the inner corners where both were aligned, else from the outer
-        lip), the inner corners (from the outer corners) and the inner lips (from their outer lip, where that
-        was aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        across it (from those neighbours), and the eyelids along the eye (from its corners), then the outer
+        corners (from the inner corners where both were aligned, else from the outer lip), the inner corners
+        (from the outer corners) and the inner lips (from their outer lip, where that was aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         if self.s.outer_lip_spacing:
             rows, places = prior.along_outer_lip(estimate)
