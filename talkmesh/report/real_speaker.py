@@ -204,6 +204,15 @@ def tracking_against_landmarks(tracked, detected):
             "track_landmark_frames": int(found.sum())}
 
 
+def _count_of(key):
+    """The per-sentence count a share is weighted by in :func:`summarize` (None: the sentence's frames)."""
+    if key.startswith("alignment_"):
+        return "alignment_word_boundaries"
+    if key.endswith("_closures_closed_fraction"):
+        return key.removesuffix("_closed_fraction")
+    return None
+
+
 def summarize(per_sentence):
     """Frame-weighted means over the test sentences, and the worst sentence of each correlation and distance.
 
@@ -234,8 +243,7 @@ def summarize(per_sentence):
         if key.endswith("lag_frames"):
             out[key + "_max_abs"] = int(np.max(np.abs(values)))
             continue
-        count = ("alignment_word_boundaries" if key.startswith("alignment_")
-                 else key.removesuffix("_closed_fraction") if key.endswith("_closures_closed_fraction") else None)
+        count = _count_of(key)
         weights = (frames[having] if count is None
                    else np.array([per_sentence[names[index]][count] for index in having], float))
         if not weights.any():

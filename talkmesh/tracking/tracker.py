@@ -335,7 +335,8 @@ class _Stepper:
         lip points along the lip (from the rest of the outer contour) and, unaligned between aligned neighbours,
         across it (from those neighbours), and the eyelids along the eye (from its corners), then the outer
         corners (from the inner corners where both were aligned, else from the outer lip), the inner corners
-        (from the outer corners) and the inner lips (from their outer lip, where that was aligned). ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place."""
+        (from the outer corners) and the inner lips (from their outer lip, where that was aligned). ``affine``,
+        ``estimate`` and ``flags`` (48, ...) are updated in place."""
         prior = _ShapePrior(keyframe.points, estimate, self.s.shape_tolerance)
         if self.s.outer_lip_spacing:
             rows, places = prior.along_outer_lip(estimate)
