@@ -4,6 +4,18 @@
 // Exits 1 when an image did not load, the page raised an error, or no result was found.
 const puppeteer = require('puppeteer-core');
 const sleep = ms => new Promise(r => setTimeout(r, ms));
+// the report is a single-page app: after a load or a click, wait until its page stops changing (no fixed sleeps)
+const settle = async (page, quietMs = 150, timeoutMs = 10000) => {
+  const start = Date.now();
+  let last = -1, quietSince = Date.now();
+  while (Date.now() - start < timeoutMs) {
+    const now = await page.evaluate(() => document.body.innerHTML.length +
+      [...document.querySelectorAll('img')].filter(i => !i.complete).length * 1e9);
+    if (now !== last) { last = now; quietSince = Date.now(); }
+    else if (Date.now() - quietSince >= quietMs) return;
+    await sleep(30);
+  }
+};
 (async () => {
   const [report, prefix] = process.argv.slice(2);
   const nodePath = require('path');
@@ -20,13 +32,13 @@ const sleep = ms => new Promise(r => setTimeout(r, ms));
   page.on('pageerror', e => errors.push(e.message));
   page.on('requestfailed', r => errors.push('request failed ' + r.url().slice(0, 80)));
   const open = async path => {
-    await page.goto('file://' + nodePath.resolve(report), {waitUntil: 'networkidle0'});
-    await sleep(500);
+    await page.goto('file://' + nodePath.resolve(report), {waitUntil: 'load'});
+    await settle(page);
     for (const step of path) {
       const handles = await page.$$('xpath/.//*[normalize-space(text())="' + step + '"]');
       if (!handles.length) throw new Error('no menu entry ' + step);
       await handles[0].click();
-      await sleep(500);
+      await settle(page);
     }
   };
   const folders = async () => page.$$eval('ul li a span', els => [...new Set(els.map(e => e.textContent.trim()).filter(t => t))]);
@@ -36,11 +48,15 @@ const sleep = ms => new Promise(r => setTimeout(r, ms));
     const eyes = await page.$$('a[iconname="eye"]');
     if (eyes.length) {
       for (let i = 0; i < eyes.length; i++) {
-        await open(path);
-        const rows = await page.$$('a[iconname="eye"]');
+        // the category's list stays beside an opened result; reload only when it did not
+        let rows = await page.$$('a[iconname="eye"]');
+        if (rows.length !== eyes.length) {
+          await open(path);
+          rows = await page.$$('a[iconname="eye"]');
+        }
         const label = await rows[i].evaluate(e => e.closest('tr').textContent.trim());
         await rows[i].click();
-        await sleep(1200);
+        await settle(page, 300);
         const state = await page.evaluate(() => {
           const imgs = [...document.querySelectorAll('img')].filter(i => i.src.startsWith('data:image/png'));
           const frames = [...document.querySelectorAll('iframe')];
