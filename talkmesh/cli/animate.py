@@ -210,7 +210,7 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
     labels = frame_labels(alignment, SPEECH_FPS, frame_count)
     lap("align")
     weights = speech_weights(model.prepared, model.speech_model, labels, model.corpus_weights, model.corpus_labels,
-                             where=model.folder / MODEL_FILES["speech_model"], fps=SPEECH_FPS)
+                             where=model.folder / MODEL_FILES["speech_model"], fps=SPEECH_FPS, audio_path=audio_path)
     lap("weights")
     with _staging_folder(out_folder) as staging:
         write_textgrid(staging / "alignment.TextGrid", alignment)

@@ -111,6 +111,7 @@ class TrajectorySettings:
     model: str = "auto"
     window_s: float = 0.36
     remove_take_means: bool = True
+    audio_window_s: float | None = 0.08
 
     # keys of the config section that are not settings of this object
     OTHER_KEYS = ()

@@ -18,7 +18,7 @@ from talkmesh.core.errors import InputError
 from talkmesh.core.features import EYES_AND_BROWS, LIPS_JAW_AND_CHIN
 from talkmesh.core.progress import Progress
 from talkmesh.io.ply import write_ply
-from talkmesh.mmm import phone_window
+from talkmesh.mmm import audio_features, phone_window
 from talkmesh.mmm.phones import background_frames
 
 
@@ -61,7 +61,7 @@ def read_speech_model(arrays, where):
     return phone_window.read_speech_model(arrays, where)
 
 
-def synthesize_weights(model, labels, example_count, where="the speech model", fps=None):
+def synthesize_weights(model, labels, example_count, where="the speech model", fps=None, audio_path=None):
     """An utterance's example weights from its frame phones, by the corpus animation's speech model.
 
     Parameters
@@ -76,6 +76,8 @@ def synthesize_weights(model, labels, example_count, where="the speech model", f
         The model's file, for messages.
     fps : float, optional
         The frames' rate (default the corpus's; the phoneme trajectories count frames and ignore it).
+    audio_path : str or Path, optional
+        The utterance's audio, which a phone window trained with ``mmm.trajectory.audio_window_s`` reads.
 
     Returns
     -------
@@ -93,7 +95,7 @@ def synthesize_weights(model, labels, example_count, where="the speech model", f
     if model.dimensions != example_count:
         raise InputError(where, f"models {model.dimensions} example weights, the examples are {example_count}",
                          "solve the corpus animation with these examples and train the speech model again")
-    return model.predict(labels, fps)
+    return model.predict(labels, fps, audio_features.for_model(model, audio_path, len(labels), fps, where))
 
 
 def with_background_upper_face(weights, upper_face, corpus_weights, corpus_labels):
@@ -122,7 +124,8 @@ def with_background_upper_face(weights, upper_face, corpus_weights, corpus_label
     return weights
 
 
-def speech_weights(prepared, model, labels, corpus_weights, corpus_labels, where="the speech model", fps=None):
+def speech_weights(prepared, model, labels, corpus_weights, corpus_labels, where="the speech model", fps=None,
+                   audio_path=None):
     """An utterance's example weights: :func:`synthesize_weights`, then :func:`with_background_upper_face`, each
     example's weight held within the range the corpus animation gave it.
 
@@ -135,13 +138,13 @@ def speech_weights(prepared, model, labels, corpus_weights, corpus_labels, where
     corpus_weights : (Tc, k) float64
     corpus_labels : (Tc,) str
     fps : float, optional
-        The frames' rate (:func:`synthesize_weights`).
+        The frames' rate (:func:`synthesize_weights`); ``audio_path`` the utterance's audio (there too).
 
     Returns
     -------
     (T, k) float64
     """
-    weights = synthesize_weights(model, labels, len(prepared["vertices"]), where, fps)
+    weights = synthesize_weights(model, labels, len(prepared["vertices"]), where, fps, audio_path)
     weights = with_background_upper_face(weights, upper_face_examples(prepared), corpus_weights, corpus_labels)
     # no example beyond what the corpus animation itself gave it: a regression or a smoother overshoots a little
     # (the demo's trajectories dip below 0 in most frames), which a blendshape rig cannot hold, so the meshes and

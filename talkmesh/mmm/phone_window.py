@@ -7,7 +7,9 @@ the frame lies. This model learns all three from the corpus, as a linear map:
 
 - **Features** of frame ``t``: the one-hot phone at each of ``m`` times ``t + offsets_s`` (a window of
   ``window_s`` either side, at the corpus's frame spacing), ``m * p`` numbers for ``p`` phones. A window
-  reaching past the utterance sees its first or last phone (silence, in practice).
+  reaching past the utterance sees its first or last phone (silence, in practice). With ``audio_window_s``, also
+  the utterance's own log mel energies (`talkmesh.mmm.audio_features`, ``b`` bands) at each of ``m_a`` times
+  ``t + audio_offsets_s``: how loud and how open this very utterance made each sound.
 - **Map**: ridge regression from the features to the frame's parameters (MMM ``[alpha, beta]``, or the corpus
   animation's example weights), ``y = (x - x_mean) B + y_mean``, fitted on the training sentences; the ridge
   weight is chosen on the tuning sentences from `RIDGE_GRID`.
@@ -17,7 +19,8 @@ the frame lies. This model learns all three from the corpus, as a linear map:
 On a real speaker's corpus it follows the corpus's own test sentences better than the trajectory model (GRID
 speaker s1's 10 test takes: the meshes' inner-lip gap against the landmark detector on his video correlates 0.81
 against 0.74); on the studio's synthetic speaker, animated by phone targets and a smoothing, it does not, and
-``auto`` keeps the better of the two per corpus (`talkmesh.mmm.synthesis.train_speech_model`).
+``auto`` keeps the better of the two per corpus (`talkmesh.mmm.synthesis.train_speech_model`). The audio's
+energies at -80 .. 80 ms raise GRID's MMM inner-lip gap on those takes from 0.784 to 0.823 (`audio_features`).
 """
 import dataclasses
 import logging
@@ -59,6 +62,9 @@ class PhoneWindowModel:
         The ridge weight it was fitted with.
     fps : float
         The corpus's frame rate (what `predict` assumes when not told another).
+    audio_offsets_s : (m_a,) float64
+        Times, relative to the frame, at which the audio's energies are read; empty: the phones alone. The
+        coefficients' last ``m_a * b`` rows weigh them, offset-major.
     """
 
     phones: list
@@ -69,10 +75,16 @@ class PhoneWindowModel:
     output_mean: np.ndarray
     ridge: float
     fps: float
+    audio_offsets_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     @property
     def dimensions(self):
         return int(self.coefficients.shape[1])
+
+    @property
+    def reads_audio(self):
+        """Whether `predict` needs the utterance's audio features."""
+        return len(self.audio_offsets_s) > 0
 
     def phone_indices(self, labels):
         """(T,) int64: the column of each label's phone, a never-seen phone taking a seen one (module docstring)."""
@@ -97,33 +109,40 @@ class PhoneWindowModel:
             return max(same, key=lambda i: self.counts[i])
         return self.phones.index(SILENCE) if SILENCE in self.phones else int(np.argmax(self.counts))
 
-    def features(self, labels, fps=None):
-        """The one-hot window features of a label sequence at ``fps`` frames per second (default the corpus's).
-        (T, m * p) float64"""
+    def features(self, labels, fps=None, audio=None):
+        """The window features of a label sequence at ``fps`` frames per second (default the corpus's): the
+        one-hot phones, then (when the model reads audio) ``audio`` (T, b), the frames' audio features
+        (`talkmesh.mmm.audio_features.speech_features`), at the audio offsets. (T, m * p + m_a * b) float64"""
         fps = self.fps if fps is None else float(fps)
         columns = self.phone_indices(labels)
         frames = len(columns)
         out = np.zeros((frames, len(self.offsets_s) * len(self.phones)))
         rows = np.arange(frames)
         for k, offset in enumerate(self.offsets_s):
-            source = np.clip(np.round(rows + offset * fps).astype(np.int64), 0, frames - 1)
-            out[rows, k * len(self.phones) + columns[source]] = 1.0
-        return out
+            out[rows, k * len(self.phones) + columns[_shifted(rows, offset, fps)]] = 1.0
+        if not self.reads_audio:
+            return out
+        if audio is None or len(audio) != frames:
+            raise ValueError(f"this phone-window model reads the utterance's audio features: give {frames} rows, "
+                             f"not {None if audio is None else len(audio)}")
+        audio = np.asarray(audio, np.float64)
+        return np.hstack([out, *(audio[_shifted(rows, offset, fps)] for offset in self.audio_offsets_s)])
 
-    def predict(self, labels, fps=None):
+    def predict(self, labels, fps=None, audio=None):
         """The parameters of every frame of a label sequence at ``fps`` (default the corpus's). labels (T,) str;
-        returns (T, d) float64."""
+        ``audio`` (T, b) the frames' audio features, when the model reads them; returns (T, d) float64."""
         if len(labels) == 0:
             raise InputError("utterance", "has zero length (no frames to animate)",
                              "give speech at least one video frame long (34 ms at 29.97 fps)")
-        return (self.features(labels, fps) - self.feature_mean) @ self.coefficients + self.output_mean
+        return (self.features(labels, fps, audio) - self.feature_mean) @ self.coefficients + self.output_mean
 
     def to_arrays(self, prefix="window_"):
         """Arrays for an npz (beside the phoneme models), keys starting with ``prefix``."""
         return {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}counts": self.counts,
                 f"{prefix}offsets_s": self.offsets_s, f"{prefix}coefficients": self.coefficients,
                 f"{prefix}feature_mean": self.feature_mean, f"{prefix}output_mean": self.output_mean,
-                f"{prefix}ridge": np.float64(self.ridge), f"{prefix}fps": np.float64(self.fps)}
+                f"{prefix}ridge": np.float64(self.ridge), f"{prefix}fps": np.float64(self.fps),
+                f"{prefix}audio_offsets_s": self.audio_offsets_s}
 
     @classmethod
     def from_arrays(cls, arrays, prefix="window_", source="phone-window model"):
@@ -134,10 +153,21 @@ class PhoneWindowModel:
                    coefficients=np.asarray(arrays[f"{prefix}coefficients"], np.float64),
                    feature_mean=np.asarray(arrays[f"{prefix}feature_mean"], np.float64),
                    output_mean=np.asarray(arrays[f"{prefix}output_mean"], np.float64),
-                   ridge=float(arrays[f"{prefix}ridge"]), fps=float(arrays[f"{prefix}fps"]))
+                   ridge=float(arrays[f"{prefix}ridge"]), fps=float(arrays[f"{prefix}fps"]),
+                   audio_offsets_s=np.asarray(arrays.get(f"{prefix}audio_offsets_s", np.zeros(0)), np.float64))
 
 
-def sentence_error(model, parameters, labels, spans, train_spans, projection=None):
+def audio_rows(audio, start, stop):
+    """Rows ``start:stop`` (a sentence) of a corpus's audio features (T, b), or None without them."""
+    return None if audio is None else audio[start:stop]
+
+
+def _shifted(rows, offset_s, fps):
+    """(T,) int64: the frame ``offset_s`` from each of ``rows`` at ``fps``, held at the sequence's ends."""
+    return np.clip(np.round(rows + offset_s * fps).astype(np.int64), 0, len(rows) - 1)
+
+
+def sentence_error(model, parameters, labels, spans, train_spans, projection=None, audio=None):
     """How far a model's synthesis of some corpus sentences is from their parameters, in the units the phone-window
     model is tuned in: the RMS of ``(synthesized - analysed) @ projection`` without each sentence's mean error, over
     the RMS spread of the projected training frames.
@@ -152,6 +182,8 @@ def sentence_error(model, parameters, labels, spans, train_spans, projection=Non
         The sentences measured, and the training ones (for the spread).
     projection : (d, q) float, optional
         As for :func:`fit_phone_window` (default each dimension over its training standard deviation).
+    audio : (T, b) float, optional
+        The corpus frames' audio features, for a model that reads them.
 
     Returns
     -------
@@ -163,7 +195,7 @@ def sentence_error(model, parameters, labels, spans, train_spans, projection=Non
     spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
     squared = 0.0
     for a, b in spans:
-        error = (model.predict(labels[a:b]) - parameters[a:b]) @ projection
+        error = (model.predict(labels[a:b], audio=audio_rows(audio, a, b)) - parameters[a:b]) @ projection
         squared += float(np.sum((error - error.mean(0)) ** 2))
     return float(np.sqrt(squared / (sum(b - a for a, b in spans) * projection.shape[1])) / spread)
 
@@ -174,7 +206,8 @@ def window_offsets(window_s, fps):
     return np.arange(-half, half + 1) / float(fps)
 
 
-def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID, tune_spans=None, projection=None):
+def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID, tune_spans=None, projection=None,
+                     audio=None, audio_window_s=None):
     """A phone-window model of a corpus's per-frame parameters.
 
     Parameters
@@ -199,6 +232,9 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
         What the tuning error is measured on: ``parameters @ projection`` (for example the feature vertices'
         offsets of each example, so that the error is the meshes' and not the weights'); default each dimension
         in units of its standard deviation.
+    audio : (T, b) float, optional
+        The corpus frames' audio features (`talkmesh.mmm.audio_features.speech_features`); with
+        ``audio_window_s`` (seconds either side, 0: the frame's own) the model reads them too.
 
     Returns
     -------
@@ -219,7 +255,11 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
                              offsets_s=window_offsets(window_s, fps), coefficients=np.zeros((0, 0)),
                              feature_mean=np.zeros(0), output_mean=np.zeros(parameters.shape[1]), ridge=0.0,
                              fps=float(fps))
-    features = np.concatenate([shell.features(labels[a:b], fps) for a, b in spans])
+    if audio is not None and audio_window_s is not None:
+        shell.audio_offsets_s = window_offsets(audio_window_s, fps)
+    else:
+        audio = None
+    features = np.concatenate([shell.features(labels[a:b], fps, audio_rows(audio, a, b)) for a, b in spans])
     targets = parameters[train]
     shell.feature_mean, shell.output_mean = features.mean(0), targets.mean(0)
     centred = features - shell.feature_mean
@@ -230,9 +270,10 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
                                     coefficients=np.linalg.solve(gram + ridge * np.eye(len(gram)), cross))
         candidates.append(model)
         if tune_spans:
-            errors[float(ridge)] = sentence_error(model, parameters, labels, tune_spans, spans, projection)
+            errors[float(ridge)] = sentence_error(model, parameters, labels, tune_spans, spans, projection, audio)
     best = min(candidates, key=lambda model: errors.get(model.ridge, 0.0))
-    log.info(f"phone-window model: {len(phones)} phones, {len(shell.offsets_s)} offsets, ridge {best.ridge:g}"
+    log.info(f"phone-window model: {len(phones)} phones, {len(shell.offsets_s)} offsets"
+             f"{f', audio at {len(shell.audio_offsets_s)}' if shell.reads_audio else ''}, ridge {best.ridge:g}"
              + (f" (tuning NRMSE {errors[best.ridge]:.4f})" if errors else ""))
     return best, {"ridge": best.ridge, "tune_nrmse_by_ridge": errors}
 

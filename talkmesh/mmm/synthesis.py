@@ -10,7 +10,7 @@ from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.io.textgrid import read_frame_rate
-from talkmesh.mmm import analysis, morphable, phone_window, phones, trajectory, warp
+from talkmesh.mmm import analysis, audio_features, morphable, phone_window, phones, trajectory, warp
 
 
 def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
@@ -41,7 +41,7 @@ def read_analysis(chunk_paths):
     return parameters, psnr
 
 
-def train(analysis_paths, labels_path, out_path, settings=None):
+def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None):
     """Phoneme models from the training sentences, trained on the tuning ones; measured on the test ones.
 
     Parameters
@@ -55,7 +55,10 @@ def train(analysis_paths, labels_path, out_path, settings=None):
         smoother on the training sentences (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames),
         then ``lam`` and the variances are trained again for them (see `talkmesh.mmm.trajectory`); ``model``,
         what the mouth is synthesized with (``phonemes``, ``phone_window`` with its ``window_s``, or ``auto``;
-        see :func:`train_speech_model`).
+        see :func:`train_speech_model`); ``audio_window_s``, how far either side of each frame the phone window
+        reads the audio's energies (null: the phones alone).
+    audio_path : str or Path, optional
+        The corpus audio (``results/corpus/audio.wav``), for a phone window that reads it.
 
     Returns
     -------
@@ -66,8 +69,9 @@ def train(analysis_paths, labels_path, out_path, settings=None):
     labels, starts = read_frame_labels(labels_path), read_clip_starts(labels_path)
     parameters, psnr = read_analysis(analysis_paths)
     masks, _ = phones.corpus_split(labels, starts)
-    arrays, figures = train_speech_model(parameters, labels, settings, clip_starts=starts,
-                                         fps=read_frame_rate(labels_path))
+    fps = read_frame_rate(labels_path)
+    arrays, figures = train_speech_model(parameters, labels, settings, clip_starts=starts, fps=fps,
+                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts))
     write_npz(out_path, arrays)
     return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
@@ -142,7 +146,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
 
 
 def train_speech_model(parameters, labels, settings=None, shared_scale=False, clip_starts=None, fps=None,
-                       projection=None):
+                       projection=None, audio=None):
     """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and for
     ``settings.model`` ``phone_window`` or ``auto`` a phone-window model fitted on the same training sentences, its
     ridge chosen on the tuning ones (`talkmesh.mmm.phone_window`). ``auto`` keeps whichever of the two is nearer the
@@ -167,6 +171,8 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         The corpus's frame rate (needed for ``phone_window`` and ``auto``).
     projection : (d, q) float, optional
         What the errors are measured on (`talkmesh.mmm.phone_window.fit_phone_window`).
+    audio : (T, b) float, optional
+        The corpus frames' audio features (:func:`corpus_audio_features`): the phone window reads them too.
 
     Returns
     -------
@@ -192,11 +198,14 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     labels = np.asarray(labels)
     _, sets = phones.corpus_split(labels, clip_starts)
     window, report = phone_window.fit_phone_window(parameters, labels, sets["train"], fps, settings.window_s,
-                                                   tune_spans=sets["tune"], projection=projection)
-    squared = sum(float(np.sum(((window.predict(labels[a:b]) - parameters[a:b]) / trained.scale) ** 2))
-                  for a, b in sets["test"])
+                                                   tune_spans=sets["tune"], projection=projection, audio=audio,
+                                                   audio_window_s=settings.audio_window_s)
+    audio = audio if window.reads_audio else None
+    squared = sum(float(np.sum(((window.predict(labels[a:b], audio=phone_window.audio_rows(audio, a, b))
+                                 - parameters[a:b]) / trained.scale) ** 2)) for a, b in sets["test"])
     count = sum(b - a for a, b in sets["test"]) * parameters.shape[1]
-    errors = {name: phone_window.sentence_error(model, parameters, labels, sets["test"], sets["train"], projection)
+    errors = {name: phone_window.sentence_error(model, parameters, labels, sets["test"], sets["train"], projection,
+                                                audio)
               for name, model in (("phonemes", trained), ("phone_window", window))}
     chosen = settings.model if settings.model != "auto" else min(errors, key=errors.get)
     if chosen == "phone_window":
@@ -205,6 +214,14 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
                               "phone_window_ridge": report["ridge"], "test_error_phonemes": errors["phonemes"],
                               "test_error_phone_window": errors["phone_window"],
                               "phone_window_chosen": float(chosen == "phone_window")}
+
+
+def corpus_audio_features(audio_path, settings, frame_count, fps, clip_starts=None):
+    """The corpus frames' audio features (`talkmesh.mmm.audio_features.speech_features`, each take normalized on its
+    own) when the settings' phone window reads audio, else None. (T, b) float64"""
+    if audio_path is None or settings is None or settings.model == "phonemes" or settings.audio_window_s is None:
+        return None
+    return audio_features.speech_features(audio_path, frame_count, fps, clip_starts)
 
 
 def without_take_means(parameters, clip_starts=None):
@@ -238,7 +255,7 @@ SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
 
 
 def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, parameters_path=None,
-                     method="trajectory"):
+                     method="trajectory", audio_path=None):
     """The mouth video of an utterance from its frame phones: trajectory, then MMM synthesis (lossless).
 
     Parameters
@@ -248,6 +265,8 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
         each phone's nearest prototype, held (no trajectory).
     parameters_path : str or Path, optional
         Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
+    audio_path : str or Path, optional
+        The utterance's audio, which a phone window trained with ``audio_window_s`` reads.
 
     Returns
     -------
@@ -264,7 +283,9 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     model = morphable.load_model(morphable_path)
     arrays = read_npz(phonemes_path, "retrain the phoneme models")
     if method == "trajectory":
-        parameters = phone_window.read_speech_model(arrays, phonemes_path).predict(labels, fps)
+        speech_model = phone_window.read_speech_model(arrays, phonemes_path)
+        parameters = speech_model.predict(labels, fps, audio_features.for_model(speech_model, audio_path, len(labels),
+                                                                                fps, phonemes_path))
     else:
         phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
         parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)
@@ -285,7 +306,7 @@ def utterance_labels(labels_path):
     return labels
 
 
-def train_weights(weights_path, labels_path, out_path, settings=None, examples_path=None):
+def train_weights(weights_path, labels_path, out_path, settings=None, examples_path=None, audio_path=None):
     """Phoneme models over MeshIK's example weights: the trajectory model of :func:`train`, trained on the
     corpus video's own animation (its frames tracked and solved like a drive video's) instead of its MMM
     parameters, so that speech can be animated without passing through a synthesized video.
@@ -302,6 +323,8 @@ def train_weights(weights_path, labels_path, out_path, settings=None, examples_p
         The prepared examples (``results/meshik/examples.npz``): the phone-window model's ridge is then chosen
         by the error of the feature vertices the weights move, not of the weights themselves (many examples
         move nothing the measures see).
+    audio_path : str or Path, optional
+        The corpus audio, as for :func:`train`.
 
     Returns
     -------
@@ -320,8 +343,9 @@ def train_weights(weights_path, labels_path, out_path, settings=None, examples_p
         examples = read_npz(examples_path, "prepare the example meshes again", keys=("vertices", "handles", "reference"))
         vertices = np.asarray(examples["vertices"], np.float64)[:, examples["handles"]]  # (k, 48, 3)
         projection = (vertices - vertices[int(examples["reference"])]).reshape(len(vertices), -1)
-    arrays, figures = train_speech_model(weights, labels, settings, shared_scale=True,
-                                         clip_starts=read_clip_starts(labels_path), fps=read_frame_rate(labels_path),
-                                         projection=projection)
+    starts, fps = read_clip_starts(labels_path), read_frame_rate(labels_path)
+    arrays, figures = train_speech_model(weights, labels, settings, shared_scale=True, clip_starts=starts, fps=fps,
+                                         projection=projection,
+                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts))
     write_npz(out_path, arrays)
     return figures

@@ -82,9 +82,9 @@ class PhonemeModels:
     def dimensions(self):
         return int(self.means.shape[1])
 
-    def predict(self, labels, fps=None):
-        """The trajectory of a label sequence (`synthesize_trajectory`); ``fps`` is unused (the model counts
-        frames), so that it synthesizes like :class:`talkmesh.mmm.phone_window.PhoneWindowModel`. (T, d)"""
+    def predict(self, labels, fps=None, audio=None):
+        """The trajectory of a label sequence (`synthesize_trajectory`), (T, d). ``fps`` and ``audio`` are unused (it
+        counts frames, reads phones only): they are :class:`talkmesh.mmm.phone_window.PhoneWindowModel`'s."""
         return synthesize_trajectory(self, labels)
 
     def smoothness_vector(self, smoothness=None):

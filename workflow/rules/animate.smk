@@ -184,6 +184,7 @@ rule speech_train:
         weights="results/corpus/weights.npz",
         labels="results/corpus/frame_phones.tsv",
         examples="results/meshik/examples.npz",
+        audio="results/corpus/audio.wav",
     output:
         model="results/meshik/speech_model.npz",
         metrics="results/metrics/speech_trajectory.json",
@@ -215,6 +216,7 @@ if SPEECH_FROM == "corpus_animation":
             labels="results/speech/{name}/frame_phones.tsv",
             corpus_weights="results/corpus/weights.npz",
             corpus_labels="results/corpus/frame_phones.tsv",
+            audio=utterance_audio,
         output:
             meshes=directory("results/speech/{name}/meshes"),
             weights="results/speech/{name}/weights.npz",

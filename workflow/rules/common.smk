@@ -93,7 +93,7 @@ UTTERANCES = config["utterances"] or (demo_utterances() if USING_DEMO else {})
 
 
 def utterance_audio(wildcards):
-    return UTTERANCES[wildcards.utt]["audio"]
+    return UTTERANCES[getattr(wildcards, "utt", None) or wildcards.name]["audio"]
 
 
 def utterance_transcript_file(wildcards):

@@ -56,6 +56,7 @@ rule mmm_train:
     input:
         analysis=analysis_chunk_files(),
         labels="results/corpus/frame_phones.tsv",
+        audio="results/corpus/audio.wav",
     output:
         model="results/mmm/model.npz",
         metrics="results/metrics/mmm.json",
@@ -81,6 +82,7 @@ rule synthesize_mouth:
         morphable="results/mmm/morphable.npz",
         model="results/mmm/model.npz",
         labels="results/speech/{utt}/frame_phones.tsv",
+        audio=utterance_audio,
     output:
         mouth="results/speech/{utt}/mouth.mkv",
         parameters="results/speech/{utt}/mmm_parameters.npz",

@@ -69,6 +69,7 @@ properties:
           model: {enum: [auto, phonemes, phone_window]}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2}
           remove_take_means: {type: boolean}
+          audio_window_s: {type: ["number", "null"], minimum: 0, maximum: 1}
       constraint_weight: {type: ["number", "null"], exclusiveMinimum: 0, default: 0.01}
       weight_bounds:
         <<: &weight_bounds
@@ -157,6 +158,7 @@ properties:
           model: {enum: [auto, phonemes, phone_window], default: auto}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
           remove_take_means: {type: boolean, default: true}
+          audio_window_s: {type: ["number", "null"], minimum: 0, maximum: 1, default: 0.08}
   export:
     type: object
     additionalProperties: false

@@ -6,5 +6,5 @@ from talkmesh.stages import job
 
 with job(snakemake.log[0]):
     figures = train(snakemake.input.analysis, snakemake.input.labels, snakemake.output.model,
-                    settings=TrajectorySettings(**snakemake.params.trajectory))
+                    settings=TrajectorySettings(**snakemake.params.trajectory), audio_path=snakemake.input.audio)
     write_json(snakemake.output.metrics, figures)

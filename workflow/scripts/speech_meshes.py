@@ -12,6 +12,6 @@ with job(snakemake.log[0]):
                       keys=("weights",))
     labels = read_frame_labels(inputs.labels)
     weights = speech_weights(prepared, model, labels, corpus["weights"], read_frame_labels(inputs.corpus_labels),
-                             where=inputs.model, fps=read_frame_rate(inputs.labels))
+                             where=inputs.model, fps=read_frame_rate(inputs.labels), audio_path=inputs.audio)
     write_blended_meshes(prepared, weights, snakemake.output.meshes)
     write_npz(snakemake.output.weights, {"weights": weights})

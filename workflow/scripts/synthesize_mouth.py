@@ -5,4 +5,5 @@ from talkmesh.stages import job
 with job(snakemake.log[0]):
     inputs = snakemake.input
     synthesize_mouth(inputs.morphable, inputs.model, inputs.labels, snakemake.params.fps, snakemake.output.mouth,
-                     parameters_path=snakemake.output.parameters, method=snakemake.params.method)
+                     parameters_path=snakemake.output.parameters, method=snakemake.params.method,
+                     audio_path=inputs.get("audio"))

@@ -1,0 +1,140 @@
+"""What the speech itself sounds like at each video frame: log mel energies, for the phone-window model.
+
+The phones say which sound is made; the audio says how loud, how long and how open it was made in this very
+utterance. The phone-window model (`talkmesh.mmm.phone_window`) may read both: each frame's features are then its
+phones in a window and these energies at a few times around it.
+
+- **Track**: ``BANDS`` log mel energies of 25 ms Hann windows every 10 ms (60-7600 Hz), from the audio at 16 kHz.
+- **Per frame**: the track averaged over the frame's own span, ``1 / fps`` about its centre ``(t + 0.5) / fps``.
+- **Per take**: each band brought to mean 0 and spread 1 over the take (a recording's level and microphone, as a
+  cepstral mean normalization takes them away), so a new utterance reads like the corpus's takes.
+
+Measured when it was made (GRID speaker s1, the corpus's own 10 test takes, training data): the MMM's
+synthesized inner-lip gap against the landmark detector on his video correlates 0.784 from the phones alone
+(phone window 0.36 s), 0.806 with the energies at the frame, 0.823 with them at -2 .. 2 frames (worst take 0.644
+-> 0.759). The MMM's own analysis of those frames reaches 0.848 against the detector.
+"""
+import numpy as np
+
+from talkmesh.core.errors import InputError
+from talkmesh.io.audio import read_audio
+
+SAMPLE_RATE = 16000
+"""Rate the audio is read at, Hz."""
+
+TRACK_RATE = 100
+"""Log mel vectors per second of audio."""
+
+BANDS = 24
+"""Mel bands, from 60 to 7600 Hz."""
+
+WINDOW_S = 0.025
+"""Length of each analysis window, seconds."""
+
+_FFT_SIZE = 512
+_POWER_FLOOR = 1e-8  # about -80 dB of full scale: digital silence (synthetic speech) stays finite
+
+
+def mel_filterbank(bands=BANDS, sample_rate=SAMPLE_RATE, fft_size=_FFT_SIZE, low_hz=60.0, high_hz=7600.0):
+    """(bands, fft_size // 2 + 1) float64: triangular filters equally spaced on the mel scale."""
+    def mel(hz):
+        return 2595.0 * np.log10(1.0 + hz / 700.0)
+
+    edges = 700.0 * (10.0 ** (np.linspace(mel(low_hz), mel(high_hz), bands + 2) / 2595.0) - 1.0)
+    frequencies = np.fft.rfftfreq(fft_size, 1.0 / sample_rate)
+    low, centre, high = edges[:-2, None], edges[1:-1, None], edges[2:, None]
+    return np.clip(np.minimum((frequencies - low) / (centre - low), (high - frequencies) / (high - centre)), 0, None)
+
+
+def log_mel_track(samples, sample_rate=SAMPLE_RATE, bands=BANDS):
+    """Log mel energies of mono samples every ``1 / TRACK_RATE`` s.
+
+    Parameters
+    ----------
+    samples : (n,) float
+        Mono audio in [-1, 1] at ``sample_rate``.
+
+    Returns
+    -------
+    (N, bands) float64
+        Row ``k`` analyses the window centred at ``k / TRACK_RATE`` s; ``N = n // hop + 1``.
+    """
+    samples = np.asarray(samples, np.float64)
+    hop, length = sample_rate // TRACK_RATE, int(round(WINDOW_S * sample_rate))
+    count = len(samples) // hop + 1
+    padded = np.pad(samples, (length // 2, length // 2 + hop))
+    windows = np.lib.stride_tricks.sliding_window_view(padded, length)[::hop][:count] * np.hanning(length)
+    power = np.abs(np.fft.rfft(windows, _FFT_SIZE)) ** 2
+    return np.log(power @ mel_filterbank(bands, sample_rate).T + _POWER_FLOOR)
+
+
+def frame_features(track, frame_count, fps):
+    """The track averaged over each video frame's span.
+
+    Parameters
+    ----------
+    track : (N, b) float
+        :func:`log_mel_track`.
+    frame_count : int
+    fps : float
+
+    Returns
+    -------
+    (frame_count, b) float64
+        Frame ``t`` covers ``t / fps`` to ``(t + 1) / fps``; a frame past the audio's end takes its last rows.
+    """
+    track = np.asarray(track, np.float64)
+    sums = np.vstack([np.zeros((1, track.shape[1])), np.cumsum(track, axis=0)])
+    edges = np.arange(frame_count + 1) / float(fps) * TRACK_RATE
+    first = np.clip(np.floor(edges[:-1]).astype(np.int64), 0, len(track) - 1)
+    last = np.clip(np.ceil(edges[1:]).astype(np.int64), first + 1, len(track))
+    return (sums[last] - sums[first]) / (last - first)[:, None]
+
+
+def per_take_normalized(features, clip_starts=None):
+    """Each band at mean 0 and spread 1 over each take. features (T, b); clip_starts (k,) int, first frames of
+    the takes (default one take); returns (T, b) float64."""
+    features = np.asarray(features, np.float64)
+    starts = sorted({0} | {int(start) for start in (clip_starts if clip_starts is not None else [])})
+    out = np.empty_like(features)
+    for start, stop in zip(starts, [*starts[1:], len(features)]):
+        take = features[start:stop]
+        out[start:stop] = (take - take.mean(axis=0)) / (take.std(axis=0) + 1e-6)
+    return out
+
+
+def speech_features(audio_path, frame_count, fps, clip_starts=None):
+    """The audio features of every video frame of a recording (a corpus or an utterance).
+
+    Parameters
+    ----------
+    audio_path : str or Path
+        Anything :func:`talkmesh.io.audio.read_audio` reads; frame ``t`` starts at ``t / fps`` s of it.
+    frame_count : int
+    fps : float
+    clip_starts : (k,) int, optional
+        First frame of each take of a corpus of many, each normalized on its own.
+
+    Returns
+    -------
+    (frame_count, BANDS) float64
+    """
+    samples, rate = read_audio(audio_path, sample_rate=SAMPLE_RATE)
+    return per_take_normalized(frame_features(log_mel_track(samples, rate), frame_count, fps), clip_starts)
+
+
+def for_model(model, audio_path, frame_count, fps=None, model_path="the speech model"):
+    """An utterance's :func:`speech_features` when ``model`` reads audio (``model.reads_audio``), else None;
+    ``fps`` defaults to the model's (the corpus's).
+
+    Raises
+    ------
+    InputError
+        Naming ``model_path``, when the model reads audio and ``audio_path`` is None.
+    """
+    if not getattr(model, "reads_audio", False):
+        return None
+    if audio_path is None:
+        raise InputError(model_path, "is a phone window that reads the utterance's audio, and none was given",
+                         "give the utterance's audio, or train with mmm.trajectory.audio_window_s: null")
+    return speech_features(audio_path, frame_count, model.fps if fps is None else fps)
