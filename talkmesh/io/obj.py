@@ -10,7 +10,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.atomic import atomic_path
-from talkmesh.io.ply import triangulate_polygons
+from talkmesh.io.ply import fan_triangles
 
 # Statements of the OBJ specification that carry nothing talkmesh reads; any other keyword means the
 # file is not an OBJ mesh.
@@ -46,7 +46,7 @@ def read_obj(path):
     except UnicodeDecodeError:
         raise InputError(path, "is not a text file, so not an OBJ mesh",
                          "give a Wavefront OBJ mesh, or a PLY with the .ply suffix") from None
-    vertex_rows, polygons = [], []
+    vertex_rows, corner_words, corner_counts, face_lines, vertices_before = [], [], [], [], []
     for number, line in enumerate(text.splitlines(), start=1):
         words = line.split()
         if not words or words[0].startswith("#"):
@@ -57,7 +57,10 @@ def read_obj(path):
                 raise InputError(path, f"line {number}: a vertex needs x, y and z, got {line.strip()!r}", _REEXPORT)
             vertex_rows.append(words[1:4])
         elif keyword == "f":
-            polygons.append([_parse_face_index(path, number, word, len(vertex_rows)) for word in words[1:]])
+            corner_words += words[1:]
+            corner_counts.append(len(words) - 1)
+            face_lines.append(number)
+            vertices_before.append(len(vertex_rows))
         elif keyword not in _IGNORED_STATEMENTS:
             raise InputError(path, f"line {number} starts with {keyword[:20]!r}, which is not an OBJ statement",
                              "give a Wavefront OBJ mesh (or a PLY with the .ply suffix)")
@@ -70,22 +73,30 @@ def read_obj(path):
     if not np.isfinite(vertices).all():
         row = int(np.flatnonzero(~np.isfinite(vertices).all(axis=1))[0])
         raise InputError(path, f"vertex {row} has a NaN or infinite coordinate", _REEXPORT)
-    return vertices, triangulate_polygons(path, polygons, len(vertices))
+    counts = np.asarray(corner_counts, np.int64)
+    corners = _face_corners(path, corner_words, counts, np.asarray(face_lines), np.asarray(vertices_before))
+    return vertices, fan_triangles(path, corners, counts, len(vertices))
 
 
-def _parse_face_index(path, line_number, word, vertices_so_far):
-    """Zero-based vertex id of one ``f`` corner (``a``, ``a/b``, ``a//c`` or ``a/b/c``; negative is relative)."""
+def _face_corners(path, words, counts, lines, vertices_before):
+    """Zero-based vertex ids of every ``f`` corner (``a``, ``a/b``, ``a//c`` or ``a/b/c``; negative is relative to
+    the vertices defined before its line). words (c,) str; counts, lines, vertices_before (f,) per face line."""
+    indices = [word.split("/", 1)[0] for word in words]
+    corner_line = np.repeat(np.arange(len(counts)), counts)
     try:
-        index = int(word.split("/", 1)[0])
+        raw = np.array(indices, dtype=np.int64).reshape(-1)
     except ValueError:
-        raise InputError(path, f"line {line_number}: face corner {word[:20]!r} is not a vertex index",
-                         _REEXPORT) from None
-    if index > 0:
-        return index - 1
-    if index < 0 and vertices_so_far + index >= 0:
-        return vertices_so_far + index
-    raise InputError(path, f"line {line_number}: face index {index} refers to no vertex "
-                           f"({vertices_so_far} vertices defined so far; OBJ indices start at 1)", _REEXPORT)
+        bad = next(i for i, index in enumerate(indices) if not index.lstrip("+-").isdigit())
+        raise InputError(path, f"line {lines[corner_line[bad]]}: face corner {words[bad][:20]!r} is not a vertex "
+                               "index", _REEXPORT) from None
+    before = vertices_before[corner_line]
+    corners = np.where(raw > 0, raw - 1, before + raw)
+    wrong = (raw == 0) | (corners < 0)
+    if wrong.any():
+        bad = int(np.flatnonzero(wrong)[0])
+        raise InputError(path, f"line {lines[corner_line[bad]]}: face index {raw[bad]} refers to no vertex "
+                               f"({before[bad]} vertices defined so far; OBJ indices start at 1)", _REEXPORT)
+    return corners
 
 
 def write_obj(path, vertices, faces):

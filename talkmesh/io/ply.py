@@ -203,13 +203,35 @@ def triangulate_polygons(path, polygons, vertex_count):
     -------
     (m, 3) int64
     """
-    triangles = []
-    for polygon in polygons:
-        if len(polygon) < 3:
-            raise InputError(path, f"a face has {len(polygon)} vertices", "remove faces with fewer than 3 vertices")
-        for corner in range(1, len(polygon) - 1):
-            triangles.append((polygon[0], polygon[corner], polygon[corner + 1]))
-    faces = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    counts = np.fromiter((len(polygon) for polygon in polygons), np.int64, len(polygons))
+    corners = np.fromiter((index for polygon in polygons for index in polygon), np.int64, int(counts.sum()))
+    return fan_triangles(path, corners, counts, vertex_count)
+
+
+def fan_triangles(path, corners, counts, vertex_count):
+    """Polygons given as their corners end to end, split into triangle fans in order, the ids checked.
+
+    Parameters
+    ----------
+    corners : (c,) int
+        Vertex ids of every polygon's corners, one polygon after another.
+    counts : (p,) int
+        Corners of each polygon.
+
+    Returns
+    -------
+    (m, 3) int64
+        ``m = sum(counts - 2)``: polygon ``[a, b, c, d]`` gives ``(a, b, c), (a, c, d)``.
+    """
+    corners, counts = np.asarray(corners, np.int64), np.asarray(counts, np.int64)
+    if (counts < 3).any():
+        raise InputError(path, f"a face has {int(counts[counts < 3][0])} vertices",
+                         "remove faces with fewer than 3 vertices")
+    fans = counts - 2
+    polygon = np.repeat(np.arange(len(counts)), fans)
+    first = (np.cumsum(counts) - counts)[polygon]
+    step = np.arange(int(fans.sum())) - np.repeat(np.cumsum(fans) - fans, fans) + 1
+    faces = np.stack([corners[first], corners[first + step], corners[first + step + 1]], axis=1).reshape(-1, 3)
     if faces.size and (faces.min() < 0 or faces.max() >= vertex_count):
         raise InputError(path, f"a face refers to vertex {int(faces.max())}, but the mesh has {vertex_count} vertices", "re-export the mesh")
     return faces
