@@ -256,3 +256,44 @@ def test_a_failed_line_leaves_an_earlier_output_folder_as_it_was(tiny_run, tmp_p
     status, _, err = run(["animate", tiny_run, silent_audio(tmp_path), "-t", "hello", "-o", out], capsys)
     assert status == 2 and "quiet.flac: is silent" in err
     assert {path.name: path.read_bytes() for path in out.iterdir()} == before and not leftovers(tmp_path)
+
+
+def test_a_speech_model_that_reads_the_audio_hears_the_line_s_own_audio(tiny_run, tmp_path, capsys):
+    """A phone window trained with the corpus's audio (the GRID preset's choice) animates a new line from its
+    audio too: the weights are the model's for that audio's features, not for the phones alone."""
+    from talkmesh.core.settings import TrajectorySettings
+    from talkmesh.io.textgrid import read_frame_labels
+    from talkmesh.meshik.speech import blend_meshes, speech_weights
+    from talkmesh.mmm import audio_features, synthesis
+    from talkmesh.mmm.phone_window import read_speech_model
+
+    model = tmp_path / "model"
+    for name in command.MODEL_FILES.values():
+        (model / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(tiny_run / name, model / name)
+    settings = TrajectorySettings(model="phone_window", iterations=5, audio_window_s=0.08)
+    synthesis.train_weights(tiny_run / "corpus/weights.npz", tiny_run / "corpus/frame_phones.tsv",
+                            model / "meshik/speech_model.npz", settings, audio_path=tiny_run / "corpus/audio.wav")
+    with np.load(model / "meshik/speech_model.npz") as arrays:
+        speech_model = read_speech_model(arrays, "speech_model.npz")
+    assert speech_model.reads_audio
+    audio = tiny_run / "demo/heldout/heldout01/audio.wav"
+    out = tmp_path / "line"
+    status, _, err = run(["animate", model, audio, "--transcript", tiny_run / "demo/heldout/heldout01/transcript.txt",
+                          "--format", "ply", "-o", out, "--quiet"], capsys)
+    assert status == 0, err
+    labels = read_frame_labels(tiny_run / "speech/heldout01/frame_phones.tsv")  # the workflow's alignment of it
+    meshes = sorted((out / "meshes").glob("*.ply"))
+    assert len(meshes) == len(labels)
+    prepared = dict(np.load(model / "meshik/examples.npz"))
+    with np.load(model / "corpus/weights.npz") as corpus:
+        corpus_weights = corpus["weights"]
+    corpus_labels = read_frame_labels(model / "corpus/frame_phones.tsv")
+    weights = speech_weights(prepared, speech_model, labels, corpus_weights, corpus_labels, fps=command.SPEECH_FPS,
+                             audio_path=audio)
+    middle = len(meshes) // 2
+    np.testing.assert_allclose(read_ply(meshes[middle])[0], blend_meshes(prepared, weights[middle:middle + 1])[0],
+                               atol=1e-5)
+    features = audio_features.speech_features(audio, len(labels), command.SPEECH_FPS)
+    silent = speech_model.predict(labels, command.SPEECH_FPS, audio=np.zeros_like(features))
+    assert np.abs(speech_model.predict(labels, command.SPEECH_FPS, audio=features) - silent).max() > 1e-3  # it hears

@@ -4,8 +4,8 @@ A *model* is a finished run's ``results/`` folder (``meshik.speech_from: corpus_
 ``talkmesh animate`` reads four files (:data:`MODEL_FILES`):
 
 - ``meshik/examples.npz``: the example meshes (rule ``meshik_prepare``);
-- ``meshik/speech_model.npz``: the phoneme trajectory model of the corpus animation's example weights
-  (``speech_train``);
+- ``meshik/speech_model.npz``: the speech model of the corpus animation's example weights (``speech_train``):
+  phoneme trajectories, or a phone window, which may read the line's audio too (``mmm.trajectory.audio_window_s``);
 - ``corpus/weights.npz`` and ``corpus/frame_phones.tsv``: the corpus animation's example weights and the corpus's
   frame phones, from which the eyes and brows (blinks) are taken, as the ``speech_meshes`` rule takes them.
 
