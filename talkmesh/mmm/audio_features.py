@@ -18,6 +18,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.io.audio import read_audio
+from talkmesh.mmm.phones import take_spans
 
 SAMPLE_RATE = 16000
 """Rate the audio is read at, Hz."""
@@ -95,9 +96,8 @@ def per_take_normalized(features, clip_starts=None):
     """Each band at mean 0 and spread 1 over each take. features (T, b); clip_starts (k,) int, first frames of
     the takes (default one take); returns (T, b) float64."""
     features = np.asarray(features, np.float64)
-    starts = sorted({0} | {int(start) for start in (clip_starts if clip_starts is not None else [])})
     out = np.empty_like(features)
-    for start, stop in zip(starts, [*starts[1:], len(features)]):
+    for start, stop in take_spans(len(features), clip_starts):
         take = features[start:stop]
         out[start:stop] = (take - take.mean(axis=0)) / (take.std(axis=0) + 1e-6)
     return out

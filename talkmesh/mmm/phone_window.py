@@ -257,8 +257,6 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
                              fps=float(fps))
     if audio is not None and audio_window_s is not None:
         shell.audio_offsets_s = window_offsets(audio_window_s, fps)
-    else:
-        audio = None
     features = np.concatenate([shell.features(labels[a:b], fps, audio_rows(audio, a, b)) for a, b in spans])
     targets = parameters[train]
     shell.feature_mean, shell.output_mean = features.mean(0), targets.mean(0)

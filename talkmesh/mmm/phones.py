@@ -94,6 +94,13 @@ def background_frames(labels, frame_count, min_run=15):
     return cycle[np.arange(frame_count) % len(cycle)]
 
 
+def take_spans(frame_count, clip_starts=None):
+    """The takes of a corpus of ``frame_count`` frames whose takes start at ``clip_starts`` (default one take):
+    list of half-open (start, stop) frame ranges, in order, covering the corpus."""
+    starts = sorted({int(start) for start in (clip_starts if clip_starts is not None else [])} | {0})
+    return list(zip(starts, [*starts[1:], int(frame_count)]))
+
+
 def utterance_ranges(labels, min_silence_frames=10, clip_starts=None):
     """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
 
@@ -107,10 +114,9 @@ def utterance_ranges(labels, min_silence_frames=10, clip_starts=None):
         Half-open frame ranges covering the corpus, in order.
     """
     labels = np.asarray(labels)
-    starts = sorted({int(start) for start in (clip_starts if clip_starts is not None else [0])} | {0})
-    if len(starts) > 1:
-        bounds = starts + [len(labels)]
-        return [(first + a, first + b) for first, last in zip(bounds[:-1], bounds[1:])
+    takes = take_spans(len(labels), clip_starts)
+    if len(takes) > 1:
+        return [(first + a, first + b) for first, last in takes
                 for a, b in utterance_ranges(labels[first:last], min_silence_frames)]
     cuts = [0]
     for label, start, stop in segments(labels):

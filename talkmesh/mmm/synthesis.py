@@ -200,7 +200,6 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     window, report = phone_window.fit_phone_window(parameters, labels, sets["train"], fps, settings.window_s,
                                                    tune_spans=sets["tune"], projection=projection, audio=audio,
                                                    audio_window_s=settings.audio_window_s)
-    audio = audio if window.reads_audio else None
     squared = sum(float(np.sum(((window.predict(labels[a:b], audio=phone_window.audio_rows(audio, a, b))
                                  - parameters[a:b]) / trained.scale) ** 2)) for a, b in sets["test"])
     count = sum(b - a for a, b in sets["test"]) * parameters.shape[1]
@@ -242,11 +241,11 @@ def without_take_means(parameters, clip_starts=None):
     (T, d) float64
     """
     parameters = np.asarray(parameters, np.float64)
-    starts = [] if clip_starts is None else sorted({int(start) for start in clip_starts} | {0})
-    if len(starts) < 2:
+    takes = phones.take_spans(len(parameters), clip_starts)
+    if len(takes) < 2:
         return parameters
     out = parameters.copy()
-    for start, stop in zip(starts, [*starts[1:], len(parameters)]):
+    for start, stop in takes:
         out[start:stop] += parameters.mean(axis=0) - parameters[start:stop].mean(axis=0)
     return out
 
