@@ -468,6 +468,34 @@ def test_a_point_lost_far_from_its_place_is_found_again_where_the_detector_puts_
     np.testing.assert_array_equal(estimate[others], truth[30][others])
 
 
+def test_an_inner_eye_corner_whose_alignment_failed_is_aligned_again_from_where_the_head_carries_it(studio_take):
+    frames, truth = studio_take
+    stepper = tracker._Stepper(point_sets.TrackerSettings(), (640, 480))
+    gray = [cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) for frame in frames]
+    first, later = stepper.frame(gray[0]), stepper.frame(gray[30])
+    keyframe = stepper.template(first, truth[0])
+    # dragged 4 px along the eye (a blink's flow), its own alignment failed; the other points aligned
+    corner = FEATURE_INDEX["right_eye_inner"]
+    estimate, flags = truth[30].copy(), np.full(48, point_sets.REFINED, np.uint8)
+    estimate[corner] += (4.0, 0.0)
+    flags[corner] = point_sets.DENSE
+    affine = np.tile(np.eye(2), (48, 1, 1))
+    stepper.restart_eye_corners(later, keyframe, affine, estimate, flags)
+    error = np.linalg.norm(estimate[corner] - truth[30][corner])
+    print(f"the corner {error:.2f} px from its true place")
+    assert error < 0.5 and flags[corner] & point_sets.REFINED
+    others = np.arange(48) != corner
+    np.testing.assert_array_equal(estimate[others], truth[30][others])
+    # with fewer than three head points aligned in the frame, nothing carries it: the prediction stands
+    estimate, flags = truth[30].copy(), np.full(48, point_sets.DENSE, np.uint8)
+    estimate[corner] += (4.0, 0.0)
+    flags[[FEATURE_INDEX["nose_bridge"], FEATURE_INDEX["nose_tip"]]] = point_sets.REFINED
+    before = estimate.copy()
+    stepper.restart_eye_corners(later, keyframe, np.tile(np.eye(2), (48, 1, 1)), estimate, flags)
+    np.testing.assert_array_equal(estimate, before)
+    assert not flags[corner] & point_sets.REFINED
+
+
 def test_without_a_face_or_with_recovery_turned_off_the_detector_check_stands_aside(sequence, studio_take):
     frames, truth = sequence
     assert tracker._detector_check(cv2.cvtColor(frames[0], cv2.COLOR_BGR2GRAY), truth[0],

@@ -91,6 +91,9 @@ CORNER_PAIRS = ((FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_inn
 HEAD_POINTS = tuple(FEATURE_INDEX[name] for name in (
     "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer", "nose_bridge", "nose_tip",
     "nose_right_wing", "nose_left_wing"))
+# Aligned again from where the other head points carry them when their own alignment fails: a blink can drag them
+# along the eye.
+INNER_EYE_CORNERS = (FEATURE_INDEX["right_eye_inner"], FEATURE_INDEX["left_eye_inner"])
 # The lips move fastest (up to 10 px a frame when they close on a "b"): their alignment starts a pyramid
 # level coarser.
 MOUTH_POINTS = MOUTH + (FEATURE_INDEX["below_lower_lip"],)

@@ -26,7 +26,10 @@ The tracker follows the 48 points of :mod:`talkmesh.core.features` through a vid
    correlates with the keyframe's at ``min_template_correlation`` or better and it moved the prediction by
    at most ``template_radius_px`` (``along_edge_radius_px`` along a one-sided window's edge); elsewhere (an
    open mouth unlike the keyframe, a blink) the prediction stands, and the alignment takes over again as
-   soon as the appearance returns.
+   soon as the appearance returns. An inner eye corner whose alignment failed is aligned once more from where
+   the other head points aligned in the frame carry it (``support_restarts``): a blink's flow can drag it along
+   the eye, off the corner, where its window never looks like the keyframe's again (studio seed 4's held-out
+   render 3: 4 px for 44 frames, until the next blink).
 3. **Shape priors on the mouth** (:class:`_ShapePrior`): a lip's visible thickness hardly changes, so an
    inner lip point (corners left out) keeps its keyframe offset from its own lip's outer contour, and an
    outer mouth corner its offset from the inner corner; offsets turn and scale with the head (the
@@ -101,6 +104,7 @@ from talkmesh.tracking.point_sets import (
     DENSE,
     EYELIDS,
     HEAD_POINTS,
+    INNER_EYE_CORNERS,
     KEYFRAME,
     LID_CORNERS,
     LIP_THICKNESS,
@@ -301,6 +305,8 @@ class _Stepper:
             estimate[accepted] = aligned[accepted]
             affine[accepted] = new_affine[accepted]
             flags[accepted] = (flags[accepted] & ~np.uint8(LOST)) | REFINED
+            if s.support_restarts:
+                self.restart_eye_corners(current, keyframe, affine, estimate, flags)
             if s.shape_tolerance and len(self.inner_lip):
                 self.keep_shape(current, keyframe, affine, estimate, flags)
         return estimate, flags, fb_error.astype(np.float32)
@@ -366,7 +372,6 @@ class _Stepper:
         ``places`` (r, 2) again, from those places; keep an alignment that passes the usual tests and stays
         within ``limit``, else move the point to its place, flagged PRIOR. A limit of 0 puts the point at its
         place without trying. Returns the rows found too far (r',)."""
-        s = self.s
         limit = np.broadcast_to(limit, rows.shape)
         broken = np.linalg.norm(estimate[rows] - places, axis=1) > limit
         if not broken.any():
@@ -376,17 +381,51 @@ class _Stepper:
         retried, retried_affine = places.copy(), affine[rows]
         tried = np.flatnonzero(limit > 0)
         if len(tried):
-            aligned, aligned_affine, score, ok = keyframe.track(current, places[tried], affine[rows[tried]], s,
-                                                                rows=rows[tried])
-            along = np.abs(((aligned - places[tried]) * self.tangents[rows[tried]]).sum(axis=1))
-            good[tried] = ok & (score >= s.min_template_correlation) & (
-                np.linalg.norm(aligned - places[tried], axis=1) <= limit[tried]) & (along <= s.along_edge_radius_px)
-            retried[tried], retried_affine[tried] = aligned, aligned_affine
+            retried[tried], retried_affine[tried], good[tried] = self.align_from(
+                current, keyframe, affine, rows[tried], places[tried], limit[tried])
         estimate[rows] = np.where(good[:, None], retried, places)
         affine[rows[good]] = retried_affine[good]
         flags[rows[good]] = (flags[rows[good]] & ~np.uint8(LOST)) | REFINED
         flags[rows[~good]] = (flags[rows[~good]] & ~np.uint8(REFINED)) | PRIOR
         return rows
+
+    def align_from(self, current, keyframe, affine, rows, places, limit):
+        """Align the keyframe windows of the points ``rows`` (r,) with ``current`` from ``places`` (r, 2): (aligned
+        (r, 2), their affine warps (r, 2, 2), good (r,) bool: the alignment correlates at
+        ``min_template_correlation``, moved at most ``limit`` px (scalar or (r,)) from its place and at most
+        ``along_edge_radius_px`` along a one-sided window's edge)."""
+        s = self.s
+        aligned, aligned_affine, score, ok = keyframe.track(current, places, affine[rows], s, rows=rows)
+        along = np.abs(((aligned - places) * self.tangents[rows]).sum(axis=1))
+        good = ok & (score >= s.min_template_correlation) & (
+            np.linalg.norm(aligned - places, axis=1) <= limit) & (along <= s.along_edge_radius_px)
+        return aligned, aligned_affine, good
+
+    def restart_eye_corners(self, current, keyframe, affine, estimate, flags):
+        """Align an inner eye corner (:data:`INNER_EYE_CORNERS`) whose alignment failed in this frame again, from
+        where the head points aligned in it (:data:`HEAD_POINTS`, at least three) carry it since the keyframe (their
+        similarity); keep it where it passes the usual tests (:meth:`align_from`), else leave the prediction.
+        ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place.
+
+        A blink can drag the inner corner along the eye with the lids' flow, and its window, off the corner, then
+        never correlates with the keyframe's again: on studio seed 4's held-out render 3, 4 px for 44 frames."""
+        refined = (flags & REFINED) != 0
+        rows, places = [], []
+        for row in INNER_EYE_CORNERS:
+            anchors = [point for point in HEAD_POINTS if point != row and refined[point]]
+            if refined[row] or len(anchors) < 3:
+                continue
+            key, now = keyframe.points[anchors], estimate[anchors]
+            rows.append(row)
+            places.append(now.mean(axis=0) + _similarity(key, now) @ (keyframe.points[row] - key.mean(axis=0)))
+        if not rows:
+            return
+        rows = np.array(rows)
+        aligned, aligned_affine, good = self.align_from(current, keyframe, affine, rows, np.array(places),
+                                                        self.s.template_radius_px)
+        rows = rows[good]
+        estimate[rows], affine[rows] = aligned[good], aligned_affine[good]
+        flags[rows] = (flags[rows] & ~np.uint8(LOST)) | REFINED
 
     def recover(self, index, gray, current, template, check, estimate, flags):
         """On every ``recovery_interval``-th frame ``index``, points the landmark detector finds lost
