@@ -408,7 +408,12 @@ class _Stepper:
         ``affine``, ``estimate`` and ``flags`` (48, ...) are updated in place.
 
         A blink can drag the inner corner along the eye with the lids' flow, and its window, off the corner, then
-        never correlates with the keyframe's again: on studio seed 4's held-out render 3, 4 px for 44 frames."""
+        never correlates with the keyframe's again: on studio seed 4's held-out render 3, 4 px for 44 frames.
+        Re-tracked at 23911da, the corpora of studio seeds 1-5 at 45 and 90 s (training data) are unchanged to
+        0.0001 px, seed 0's 0.4356 -> 0.4357 px; seed 4's held-out renders 0.4836 -> 0.4727 px (45 s) and
+        0.5017 -> 0.4906 px (90 s), the other cells' unchanged; GRID s1's five test videos bit for bit the same.
+        Restarting the corners from there in every frame, kept where the alignment scores better (as
+        :data:`SUPPORTS` are), moved seed 2's 45 s corpus from 0.4186 to 0.4324 px."""
         refined = (flags & REFINED) != 0
         rows, places = [], []
         for row in INNER_EYE_CORNERS:
