@@ -28,15 +28,28 @@ import logging
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.mmm.phones import SILENCE, normalized, phone_class
+from talkmesh.mmm.dominance import DominanceModel
+from talkmesh.mmm.phones import normalized, seen_columns, training_set
 from talkmesh.mmm.trajectory import PhonemeModels
 
 log = logging.getLogger("talkmesh")
 
-MODELS = ("phonemes", "phone_window")
+MODELS = ("phonemes", "phone_window", "dominance")
 """The phone-to-parameters models a speech model file can hold: the paper's phoneme trajectories (always
-stored: the viseme-lookup baseline uses their means) and this module's. A setting may also say ``auto``: both
-are trained and the one nearer the corpus's own test sentences is kept (`talkmesh.mmm.synthesis.train_speech_model`)."""
+stored: the viseme-lookup baseline uses their means), this module's and the dominance model
+(`talkmesh.mmm.dominance`). A setting names one, or lists several: each is trained and the one nearer the corpus's
+own test sentences is kept (`talkmesh.mmm.synthesis.train_speech_model`); ``auto`` lists the first two."""
+
+
+def candidates(setting):
+    """The models a ``model`` setting asks for (`MODELS`): a name, ``auto`` or a list. tuple of str"""
+    names = ("phonemes", "phone_window") if setting == "auto" else (setting,) if isinstance(setting, str) \
+        else tuple(setting)
+    unknown = [name for name in names if name not in MODELS]
+    if unknown or not names:
+        raise ValueError(f"unknown speech model {setting!r}; use one of {(*MODELS, 'auto')} or a list of them")
+    return names
+
 
 RIDGE_GRID = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0)
 """Ridge weights tried, in frames (the weight of the penalty on the coefficients against the squared error)."""
@@ -88,26 +101,7 @@ class PhoneWindowModel:
 
     def phone_indices(self, labels):
         """(T,) int64: the column of each label's phone, a never-seen phone taking a seen one (module docstring)."""
-        reported = self.__dict__.setdefault("_reported_substitutes", set())  # say it once per model
-        index = {phone: i for i, phone in enumerate(self.phones)}
-        out = np.empty(len(labels), np.int64)
-        for position, label in enumerate(labels):
-            phone = normalized(label)
-            if phone not in index:
-                index[phone] = self._substitute(phone)
-                if phone not in reported:
-                    reported.add(phone)
-                    log.warning(f"phoneme {str(label)!r} was never seen in the corpus: using the model of "
-                                f"{self.phones[index[phone]]}")
-            out[position] = index[phone]
-        return out
-
-    def _substitute(self, phone):
-        name = phone_class(phone)
-        same = [i for i, seen in enumerate(self.phones) if name is not None and phone_class(seen) == name]
-        if same:
-            return max(same, key=lambda i: self.counts[i])
-        return self.phones.index(SILENCE) if SILENCE in self.phones else int(np.argmax(self.counts))
+        return seen_columns(labels, self.phones, self.counts, self.__dict__.setdefault("_reported_substitutes", set()))
 
     def features(self, labels, fps=None, audio=None):
         """The window features of a label sequence at ``fps`` frames per second (default the corpus's): the
@@ -243,14 +237,7 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
         ``ridge`` chosen and ``tune_nrmse_by_ridge``: per ridge tried, the tuning sentences' RMS error (of the
         projected parameters) over the RMS spread of the projected training frames.
     """
-    parameters = np.asarray(parameters, np.float64)
-    labels = np.array([normalized(label) for label in labels])
-    if len(parameters) != len(labels):
-        raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
-    if not spans:
-        raise InputError("phone-window model", "has no training sentences", "give the corpus more sentences")
-    train = np.concatenate([np.arange(a, b) for a, b in spans])
-    phones, counts = np.unique(labels[train], return_counts=True)
+    parameters, labels, train, phones, counts = training_set(parameters, labels, spans, "phone-window model")
     shell = PhoneWindowModel(phones=list(phones), counts=counts.astype(np.int64),
                              offsets_s=window_offsets(window_s, fps), coefficients=np.zeros((0, 0)),
                              feature_mean=np.zeros(0), output_mean=np.zeros(parameters.shape[1]), ridge=0.0,
@@ -289,8 +276,8 @@ def read_speech_model(arrays, source):
 
     Returns
     -------
-    PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
-        Either has ``dimensions`` and ``predict(labels, fps)``.
+    PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel or talkmesh.mmm.trajectory.PhonemeModels
+        Each has ``dimensions`` and ``predict(labels, fps)``.
     """
     kind = str(arrays["model"]) if "model" in arrays else "phonemes"
     if kind not in MODELS:
@@ -298,4 +285,6 @@ def read_speech_model(arrays, source):
                          stale=source)
     if kind == "phone_window":
         return PhoneWindowModel.from_arrays(arrays, source=str(source))
+    if kind == "dominance":
+        return DominanceModel.from_arrays(arrays, source=str(source))
     return PhonemeModels.from_arrays(arrays, source=str(source))

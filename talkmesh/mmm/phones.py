@@ -4,6 +4,8 @@ import logging
 
 import numpy as np
 
+from talkmesh.core.errors import InputError
+
 log = logging.getLogger("talkmesh")
 
 SILENCE = "SIL"
@@ -38,6 +40,78 @@ def phone_class(phone):
 
 
 
+
+
+def seen_columns(labels, seen, counts, reported=None):
+    """Each label's column among the phones a model has seen; a never-seen phone takes the most frequent seen
+    phone of its class, then silence (then the most frequent), with a warning naming it once per ``reported`` set.
+
+    Parameters
+    ----------
+    labels : (T,) str
+    seen : list of str
+        The model's phones, in column order.
+    counts : (p,) int
+        Training frames of each.
+    reported : set, optional
+        Phones already warned about (updated).
+
+    Returns
+    -------
+    (T,) int64
+    """
+    reported = set() if reported is None else reported
+    index = {phone: i for i, phone in enumerate(seen)}
+    out = np.empty(len(labels), np.int64)
+    for position, label in enumerate(labels):
+        phone = normalized(label)
+        if phone not in index:
+            name = phone_class(phone)
+            same = [i for i, known in enumerate(seen) if name is not None and phone_class(known) == name]
+            index[phone] = (max(same, key=lambda i: counts[i]) if same
+                            else seen.index(SILENCE) if SILENCE in seen else int(np.argmax(counts)))
+            if phone not in reported:
+                reported.add(phone)
+                log.warning(f"phoneme {str(label)!r} was never seen in the corpus: using the model of "
+                            f"{seen[index[phone]]}")
+        out[position] = index[phone]
+    return out
+
+
+def training_set(parameters, labels, spans, model):
+    """A speech model's training data, checked: the parameters and labels of every corpus frame, the frames of its
+    training sentences and the phones seen there.
+
+    Parameters
+    ----------
+    parameters : (T, d) float
+    labels : (T,) str
+    spans : list of (start, stop)
+        The training sentences.
+    model : str
+        The model's name, for messages.
+
+    Returns
+    -------
+    parameters : (T, d) float64
+    labels : (T,) str
+        Normalized (:func:`normalized`).
+    train : (N,) int64
+        The training frames.
+    phones : (p,) str
+        The phones of the training frames, sorted.
+    counts : (p,) int64
+        Their frames.
+    """
+    parameters = np.asarray(parameters, np.float64)
+    labels = np.array([normalized(label) for label in labels])
+    if len(parameters) != len(labels):
+        raise ValueError(f"{len(parameters)} parameter rows for {len(labels)} labels")
+    if not spans:
+        raise InputError(model, "has no training sentences", "give the corpus more sentences")
+    train = np.concatenate([np.arange(a, b) for a, b in spans])
+    phones, counts = np.unique(labels[train], return_counts=True)
+    return parameters, labels, train, phones, counts.astype(np.int64)
 
 
 def segments(labels):

@@ -1,6 +1,7 @@
 """The speech path end to end: build the MMM from the corpus, analyze it, learn the phoneme trajectories,
 and synthesize the mouth video of new speech. Each function is one workflow rule's work."""
 import dataclasses
+import logging
 
 import numpy as np
 
@@ -10,7 +11,9 @@ from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.io.textgrid import read_frame_rate
-from talkmesh.mmm import analysis, audio_features, morphable, phone_window, phones, trajectory, warp
+from talkmesh.mmm import analysis, audio_features, dominance, morphable, phone_window, phones, trajectory, warp
+
+log = logging.getLogger("talkmesh")
 
 
 def build(mouth_path, flow_paths, labels_path, motion_path, out_path, n_prototypes=46):
@@ -54,8 +57,8 @@ def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None)
         ``variance_pull``, and ``means_pull``: if not null, the phone targets are refitted through the trained
         smoother on the training sentences (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames),
         then ``lam`` and the variances are trained again for them (see `talkmesh.mmm.trajectory`); ``model``,
-        what the mouth is synthesized with (``phonemes``, ``phone_window`` with its ``window_s``, or ``auto``;
-        see :func:`train_speech_model`); ``audio_window_s``, how far either side of each frame the phone window
+        what the mouth is synthesized with (``phonemes``, ``phone_window`` with its ``window_s``, ``dominance``, a
+        list of them or ``auto``; see :func:`train_speech_model`); ``audio_window_s``, how far either side of each frame the phone window
         reads the audio's energies (null: the phones alone).
     audio_path : str or Path, optional
         The corpus audio (``results/corpus/audio.wav``), for a phone window that reads it.
@@ -147,18 +150,19 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
 
 def train_speech_model(parameters, labels, settings=None, shared_scale=False, clip_starts=None, fps=None,
                        projection=None, audio=None):
-    """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and for
-    ``settings.model`` ``phone_window`` or ``auto`` a phone-window model fitted on the same training sentences, its
-    ridge chosen on the tuning ones (`talkmesh.mmm.phone_window`). ``auto`` keeps whichever of the two is nearer the
-    corpus's own test sentences (`talkmesh.mmm.phone_window.sentence_error`); the file's ``model`` says which
-    synthesizes. With ``settings.remove_take_means``, a corpus of many takes is first brought to one mean
-    (:func:`without_take_means`), and so are the errors' targets.
+    """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and the other
+    models ``settings.model`` asks for (`talkmesh.mmm.phone_window.candidates`): the phone window, fitted on the same
+    training sentences (its ridge chosen on the tuning ones, `talkmesh.mmm.phone_window`), and the dominance model
+    (`talkmesh.mmm.dominance`), fitted on both. Of several, the one nearest the corpus's own test sentences is
+    kept (`talkmesh.mmm.phone_window.sentence_error`); the file's ``model`` says which synthesizes. With
+    ``settings.remove_take_means``, a corpus of many takes is first brought to one mean (:func:`without_take_means`),
+    and so are the errors' targets.
 
     Measured when it was made (corpus test sentences, errors in the choice's units): on GRID speaker s1 the phone
-    window wins, for the example weights (0.59 against 0.70; the meshes' inner-lip gap against the landmark
-    detector on his video correlates 0.81 against 0.74) and the MMM parameters (0.53 against 0.65); on the
-    studio's seed 0 the phoneme trajectories win both (0.45 against 0.54, 0.77 against 0.83): its speaker is
-    animated by phone targets and a smoothing, the trajectory model's own form.
+    window wins over the phoneme trajectories, for the example weights (0.59 against 0.70; the meshes' inner-lip
+    gap against the landmark detector on his video correlates 0.81 against 0.74) and the MMM parameters (0.53
+    against 0.65); on the studio's seed 0 the phoneme trajectories win both (0.45 against 0.54, 0.77 against
+    0.83): its speaker is animated by phone targets and a smoothing, the trajectory model's own form.
 
     Parameters
     ----------
@@ -168,7 +172,7 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     shared_scale, clip_starts
         As for :func:`train_trajectories`.
     fps : float, optional
-        The corpus's frame rate (needed for ``phone_window`` and ``auto``).
+        The corpus's frame rate (needed for any model but ``phonemes``).
     projection : (d, q) float, optional
         What the errors are measured on (`talkmesh.mmm.phone_window.fit_phone_window`).
     audio : (T, b) float, optional
@@ -179,46 +183,56 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     arrays : dict of str to array
         For :func:`talkmesh.mmm.phone_window.read_speech_model`.
     figures : dict
-        Those of :func:`train_trajectories`; with a phone window also ``trajectory_test_nrmse_phone_window`` (in
-        the same units), ``phone_window_ridge``, ``test_error_phonemes`` and ``test_error_phone_window`` (the
-        choice's units) and ``phone_window_chosen`` (1 or 0).
+        Those of :func:`train_trajectories`; with other models also ``test_error_<model>`` for each model trained
+        (the choice's units) and ``<model>_chosen`` (1 or 0) for each but the phonemes; with a phone window
+        ``trajectory_test_nrmse_phone_window`` (in the trajectories' units) and ``phone_window_ridge``.
     """
     settings = settings or TrajectorySettings()
-    if settings.model not in (*phone_window.MODELS, "auto"):
-        raise ValueError(f"unknown speech model {settings.model!r}; use one of {(*phone_window.MODELS, 'auto')}")
+    names = phone_window.candidates(settings.model)
     if settings.remove_take_means:
         parameters = without_take_means(parameters, clip_starts)
     trained, figures = train_trajectories(parameters, labels, settings, shared_scale, clip_starts)
     arrays = trained.to_arrays() | {"model": np.array("phonemes")}
-    if settings.model == "phonemes":
+    if names == ("phonemes",):
         return arrays, figures
     if not fps:
         raise InputError("the corpus frame phones", "give no frame rate (one frame or none)",
                          "digitize a corpus of more than one frame")
     labels = np.asarray(labels)
     _, sets = phones.corpus_split(labels, clip_starts)
-    window, report = phone_window.fit_phone_window(parameters, labels, sets["train"], fps, settings.window_s,
-                                                   tune_spans=sets["tune"], projection=projection, audio=audio,
-                                                   audio_window_s=settings.audio_window_s)
-    squared = sum(float(np.sum(((window.predict(labels[a:b], audio=phone_window.audio_rows(audio, a, b))
-                                 - parameters[a:b]) / trained.scale) ** 2)) for a, b in sets["test"])
-    count = sum(b - a for a, b in sets["test"]) * parameters.shape[1]
+    models = {"phonemes": trained}
+    if "phone_window" in names:
+        window, report = phone_window.fit_phone_window(parameters, labels, sets["train"], fps, settings.window_s,
+                                                       tune_spans=sets["tune"], projection=projection, audio=audio,
+                                                       audio_window_s=settings.audio_window_s)
+        squared = sum(float(np.sum(((window.predict(labels[a:b], audio=phone_window.audio_rows(audio, a, b))
+                                     - parameters[a:b]) / trained.scale) ** 2)) for a, b in sets["test"])
+        count = sum(b - a for a, b in sets["test"]) * parameters.shape[1]
+        figures |= {"trajectory_test_nrmse_phone_window": float(np.sqrt(squared / count)),
+                    "phone_window_ridge": report["ridge"]}
+        models["phone_window"] = window
+    if "dominance" in names:
+        # it has nothing to tune, so it learns from the tuning sentences too (studio seeds 1, 2, 4 and 5 at 45 s,
+        # corpus test sentences: 0.458, 0.329, 0.387, 0.360 -> 0.372, 0.317, 0.385, 0.372)
+        models["dominance"], _ = dominance.fit_dominance(parameters, labels, sets["train"] + sets["tune"], fps,
+                                                         projection)
     errors = {name: phone_window.sentence_error(model, parameters, labels, sets["test"], sets["train"], projection,
                                                 audio)
-              for name, model in (("phonemes", trained), ("phone_window", window))}
-    chosen = settings.model if settings.model != "auto" else min(errors, key=errors.get)
-    if chosen == "phone_window":
-        arrays |= window.to_arrays() | {"model": np.array("phone_window")}
-    return arrays, figures | {"trajectory_test_nrmse_phone_window": float(np.sqrt(squared / count)),
-                              "phone_window_ridge": report["ridge"], "test_error_phonemes": errors["phonemes"],
-                              "test_error_phone_window": errors["phone_window"],
-                              "phone_window_chosen": float(chosen == "phone_window")}
+              for name, model in models.items()}
+    chosen = min(names, key=errors.get)
+    log.info("speech model: " + ", ".join(f"{name} {error:.4f}" for name, error in errors.items())
+             + f" on the corpus's test sentences; {chosen} kept")
+    if chosen != "phonemes":
+        arrays |= models[chosen].to_arrays() | {"model": np.array(chosen)}
+    return arrays, figures | {f"test_error_{name}": error for name, error in errors.items()} \
+        | {f"{name}_chosen": float(chosen == name) for name in models if name != "phonemes"}
 
 
 def corpus_audio_features(audio_path, settings, frame_count, fps, clip_starts=None):
     """The corpus frames' audio features (`talkmesh.mmm.audio_features.speech_features`, each take normalized on its
     own) when the settings' phone window reads audio, else None. (T, b) float64"""
-    if audio_path is None or settings is None or settings.model == "phonemes" or settings.audio_window_s is None:
+    if (audio_path is None or settings is None or "phone_window" not in phone_window.candidates(settings.model)
+            or settings.audio_window_s is None):
         return None
     return audio_features.speech_features(audio_path, frame_count, fps, clip_starts)
 

@@ -1,0 +1,189 @@
+"""Dominance model of coarticulation (Cohen and Massaro 1993): phones pull the mouth towards their own targets.
+
+Each phone segment ``i`` (phone ``p_i``, from ``s_i`` to ``e_i`` seconds) has a dominance over time that is flat
+over its core (the middle ``core_fraction`` of it) and falls away from the core at ``decay_per_s``:
+
+    D_i(t) = strength[p_i] * exp(-decay_per_s * max(|t - (s_i + e_i) / 2| - core_fraction * (e_i - s_i) / 2, 0))
+
+and a frame's parameters are the dominance-weighted mean of the targets of the phones around it:
+
+    y(t) = sum_i D_i(t) target[p_i] / sum_i D_i(t)
+
+A strong phone (a /p b m/ closure, a rounded /w/) holds its shape against weak neighbours (/t d n k/, which take
+the shape of what surrounds them); a short phone between strong ones barely shows. A window regression
+(`talkmesh.mmm.phone_window`) is linear in the phones and so cannot give a phone a say that depends on its
+neighbours' strengths; this model can, with one strength per phone and two shared numbers.
+
+**Fit** (:func:`fit_dominance`): for given strengths, decay and core, ``y`` is linear in the targets, which are
+then the least-squares solution over the training sentences; the strengths (log), decay (log) and core (logit)
+are found around that solve by nonlinear least squares (variable projection), the error measured as the phone
+window measures it (``projection``: for example weights, on the feature vertices they move). A phone the corpus
+never shows takes a seen one (`talkmesh.mmm.phones.seen_columns`).
+
+Measured when it was made (the studio's seeds 1, 2, 4 and 5 at 45 s and seed 4 at 90 s, the corpus animation's
+example weights; held-out sentences' lip vertex error over the better baseline, with the phone-window or phoneme
+model the cell chose before in brackets): 0.591 (0.762), 0.834 (0.935), 0.702 (0.813), 0.621 (0.788), 0.684 (0.839).
+"""
+import dataclasses
+import logging
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from talkmesh.core.errors import InputError
+from talkmesh.mmm.phones import seen_columns, segments, training_set
+
+log = logging.getLogger("talkmesh")
+
+STRENGTH_PULL = 0.01
+"""Pull of the log strengths towards 0 (all phones alike), against the RMS error in units of the training spread."""
+
+
+@dataclasses.dataclass
+class DominanceModel:
+    """Phone targets blended by their dominance over time.
+
+    Attributes
+    ----------
+    phones : list of str
+        The phones seen in the training sentences (``SIL`` included).
+    counts : (p,) int64
+        Training frames of each phone.
+    strengths : (p,) float64
+        Each phone's dominance over its core (positive; only their ratios matter).
+    decay_per_s : float
+        How fast dominance falls away from a phone's core, per second.
+    core_fraction : float
+        The share of each phone, about its middle, over which its dominance is flat.
+    targets : (p, d) float64
+        Each phone's parameters.
+    fps : float
+        The corpus's frame rate (what `predict` assumes when not told another).
+    """
+
+    phones: list
+    counts: np.ndarray
+    strengths: np.ndarray
+    decay_per_s: float
+    core_fraction: float
+    targets: np.ndarray
+    fps: float
+
+    @property
+    def dimensions(self):
+        return int(self.targets.shape[1])
+
+    def blend(self, labels, fps=None):
+        """(T, p) float64: each frame's share of every phone's target (rows sum to 1). labels (T,) str."""
+        return _blend(self.phone_runs(labels), len(labels), self.fps if fps is None else float(fps),
+                      np.log(self.strengths), self.decay_per_s, self.core_fraction, len(self.phones))
+
+    def phone_runs(self, labels):
+        """list of (column, start, stop): the label sequence's phone segments, in frames, by phone column."""
+        columns = seen_columns(labels, self.phones, self.counts, self.__dict__.setdefault("_reported", set()))
+        return [(int(columns[start]), start, stop) for _, start, stop in segments(columns)]
+
+    def predict(self, labels, fps=None, audio=None):
+        """The parameters of every frame of a label sequence at ``fps`` (default the corpus's). labels (T,) str;
+        ``audio`` is ignored (the model reads phones only); returns (T, d) float64."""
+        if len(labels) == 0:
+            raise InputError("utterance", "has zero length (no frames to animate)",
+                             "give speech at least one video frame long (34 ms at 29.97 fps)")
+        return self.blend(labels, fps) @ self.targets
+
+    def to_arrays(self, prefix="dominance_"):
+        """Arrays for an npz (beside the phoneme models), keys starting with ``prefix``."""
+        return {f"{prefix}phones": np.asarray(self.phones, str), f"{prefix}counts": self.counts,
+                f"{prefix}strengths": self.strengths, f"{prefix}decay_per_s": np.float64(self.decay_per_s),
+                f"{prefix}core_fraction": np.float64(self.core_fraction), f"{prefix}targets": self.targets,
+                f"{prefix}fps": np.float64(self.fps)}
+
+    @classmethod
+    def from_arrays(cls, arrays, prefix="dominance_", source="dominance model"):
+        if f"{prefix}targets" not in arrays:
+            raise InputError(source, "holds no dominance model", "train the speech model again", stale=source)
+        return cls(phones=[str(p) for p in arrays[f"{prefix}phones"]], counts=np.asarray(arrays[f"{prefix}counts"]),
+                   strengths=np.asarray(arrays[f"{prefix}strengths"], np.float64),
+                   decay_per_s=float(arrays[f"{prefix}decay_per_s"]),
+                   core_fraction=float(arrays[f"{prefix}core_fraction"]),
+                   targets=np.asarray(arrays[f"{prefix}targets"], np.float64), fps=float(arrays[f"{prefix}fps"]))
+
+
+def _blend(runs, frames, fps, log_strengths, decay_per_s, core_fraction, phone_count):
+    """(frames, phone_count): the dominance-normalized share of each phone column at each frame's middle."""
+    times = (np.arange(frames) + 0.5) / fps
+    columns = np.array([column for column, _, _ in runs])
+    starts = np.array([start for _, start, _ in runs]) / fps
+    stops = np.array([stop for _, _, stop in runs]) / fps
+    centres, halves = 0.5 * (starts + stops), 0.5 * core_fraction * (stops - starts)
+    distance = np.maximum(np.abs(times[:, None] - centres[None, :]) - halves[None, :], 0.0)
+    dominance = np.exp(log_strengths[columns][None, :] - decay_per_s * distance)  # (frames, segments)
+    dominance /= dominance.sum(axis=1, keepdims=True)
+    shares = np.zeros((phone_count, frames))
+    np.add.at(shares, columns, dominance.T)
+    return shares.T
+
+
+def fit_dominance(parameters, labels, spans, fps, projection=None, iterations=60):
+    """A dominance model of a corpus's per-frame parameters (module docstring).
+
+    Parameters
+    ----------
+    parameters : (T, d) float
+        One row per corpus frame.
+    labels : (T,) str
+        The frame phones.
+    spans : list of (start, stop)
+        The training sentences (each sentence's phones pull only within it).
+    fps : float
+        The corpus's frame rate.
+    projection : (d, q) float, optional
+        What the error is measured on: ``parameters @ projection``; default each dimension in units of its
+        standard deviation.
+    iterations : int
+        Function evaluations of the nonlinear fit (each solves the targets once).
+
+    Returns
+    -------
+    model : DominanceModel
+    report : dict
+        ``train_nrmse``: the training sentences' RMS error (projected) over their RMS spread; ``decay_per_s``,
+        ``core_fraction``.
+    """
+    parameters, labels, train, phones, counts = training_set(parameters, labels, spans, "dominance model")
+    column = {phone: i for i, phone in enumerate(phones)}
+    runs = [[(column[phone], start, stop) for phone, start, stop in segments(labels[a:b])] for a, b in spans]
+    targets = parameters[train]
+    projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
+    # the error through the projection in as few columns as the parameters have: ||E P|| = ||E U S|| (P = U S V^T)
+    left, singular, _ = np.linalg.svd(projection, full_matrices=False)
+    measure = left * singular
+    spread = np.sqrt(np.mean((targets @ projection).var(0)) * projection.shape[1] / measure.shape[1]) + 1e-12
+    scale = 1.0 / (spread * np.sqrt(len(train) * measure.shape[1]))
+    count = len(phones)
+
+    def unpack(x):
+        return x[:count], float(np.exp(x[count])), float(1.0 / (1.0 + np.exp(-x[count + 1])))
+
+    def solve(x):
+        log_strengths, decay, core = unpack(x)
+        shares = np.vstack([_blend(r, b - a, fps, log_strengths, decay, core, count) for r, (a, b) in zip(runs, spans)])
+        gram = shares.T @ shares
+        fitted = np.linalg.solve(gram + 1e-6 * np.trace(gram) / count * np.eye(count), shares.T @ targets)
+        return shares, fitted
+
+    def residual(x):
+        shares, fitted = solve(x)
+        error = (shares @ fitted - targets) @ measure * scale
+        return np.concatenate([error.ravel(), STRENGTH_PULL * x[:count] / np.sqrt(count)])
+
+    start = np.concatenate([np.zeros(count), [np.log(20.0), 0.0]])
+    solution = least_squares(residual, start, max_nfev=iterations, diff_step=1e-3)
+    log_strengths, decay, core = unpack(solution.x)
+    shares, fitted = solve(solution.x)
+    model = DominanceModel(phones=list(phones), counts=counts.astype(np.int64),
+                           strengths=np.exp(log_strengths - log_strengths.max()), decay_per_s=decay,
+                           core_fraction=core, targets=fitted, fps=float(fps))
+    nrmse = float(np.sqrt(np.mean(((shares @ fitted - targets) @ measure) ** 2)) / spread)
+    log.info(f"dominance model: {count} phones, decay {decay:.1f}/s, core {core:.2f}, training NRMSE {nrmse:.4f}")
+    return model, {"train_nrmse": nrmse, "decay_per_s": decay, "core_fraction": core}
