@@ -37,13 +37,14 @@ def coarticulated_corpus(seed=0, sentences=40, decay_per_s=20.0, noise=0.01):
 def test_it_learns_which_phones_hold_the_mouth_and_predicts_unseen_sentences():
     labels, parameters = coarticulated_corpus()
     _, sets = phones.corpus_split(labels)
-    model, report = fit_dominance(parameters, labels, sets["train"], FPS)
+    model, report = fit_dominance(parameters, labels, sets["train"], FPS)   # a sentence's silences read whole
     strength = dict(zip(model.phones, model.strengths))
     assert 7 < strength["M"] / strength["T"] < 14 and 7 < strength["M"] / strength["N"] < 14, strength  # made: 10
     assert abs(model.decay_per_s - 20) < 3 and abs(model.core_fraction - 0.5) < 0.1, report  # measured 20.7, 0.51
-    error = sentence_error(model, parameters, labels, sets["test"], sets["train"])
+    takes = [(0, len(labels))]
+    error = sentence_error(model, parameters, labels, sets["test"], sets["train"], takes=takes)
     window, _ = fit_phone_window(parameters, labels, sets["train"], FPS, 0.36, tune_spans=sets["tune"])
-    window_error = sentence_error(window, parameters, labels, sets["test"], sets["train"])
+    window_error = sentence_error(window, parameters, labels, sets["test"], sets["train"], takes=takes)
     # a linear window cannot make a weak phone's say depend on its neighbours' strengths
     assert error < 0.1 and error < 0.5 * window_error, (error, window_error)   # measured 0.042 and 0.289
 
@@ -60,8 +61,10 @@ def test_a_list_of_models_keeps_the_nearest_and_the_file_synthesizes_with_it(tmp
         model = read_speech_model(stored, tmp_path / "model.npz")
     _, sets = phones.corpus_split(labels)
     a, b = sets["test"][0]
+    lo, hi = phones.whole_runs(labels, a, b)      # the sentence from silence to silence, as an utterance is
+    assert lo < a and hi > b and set(labels[lo:a]) == set(labels[b:hi]) == {"SIL"}
     assert model.dimensions == 2
-    assert np.abs(model.predict(labels[a:b]) - parameters[a:b]).max() < 0.15
+    assert np.abs(model.predict(labels[lo:hi])[a - lo:b - lo] - parameters[a:b]).max() < 0.1
     # the phoneme models stay in the file, for the viseme-lookup baseline
     assert "phoneme_means" in arrays
     # auto is the first two only

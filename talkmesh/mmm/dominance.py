@@ -20,9 +20,18 @@ are found around that solve by nonlinear least squares (variable projection), th
 window measures it (``projection``: for example weights, on the feature vertices they move). A phone the corpus
 never shows takes a seen one (`talkmesh.mmm.phones.seen_columns`).
 
-Measured when it was made (the studio's seeds 1, 2, 4 and 5 at 45 s and seed 4 at 90 s, the corpus animation's
-example weights; held-out sentences' lip vertex error over the better baseline, with the phone-window or phoneme
-model the cell chose before in brackets): 0.591 (0.762), 0.834 (0.935), 0.702 (0.813), 0.621 (0.788), 0.684 (0.839).
+A corpus sentence is cut in the middle of the silences around it, but an utterance is spoken from silence to
+silence, and a phone's core is the middle of all of it: the fit reads each sentence's first and last runs whole
+(`talkmesh.mmm.phones.whole_runs`). Read cut short, a sentence's closing silence has its core too near the last
+word, the fitted decay lets the last phone's shape linger, and on seed 2's held-out sentences the mouth stayed open
+for 5-8 frames after speech (lip error up to 4.3 % of the face width there, against 0.2 % on the drive path).
+
+Measured when it was made (the studio's cells, the corpus animation's example weights; held-out sentences' lip
+vertex error over the better baseline, with the model each cell chose before, the phoneme trajectories, in
+brackets): seeds 1-5 at 45 s 0.537 (0.762), 0.777 (0.935), 0.522 (0.764), 0.650 (0.813), 0.572 (0.788); seeds 1
+and 4 at 90 s 0.565 (0.728), 0.645 (0.839); seed 0 at 90 s 0.541 (0.734). With the silences read cut short:
+0.591, 0.834, 0.575, 0.702, 0.621, 0.608, 0.684, 0.579. On GRID speaker s1 (takes of one sentence each, so nothing is
+cut) the phone window with the audio stays nearer his corpus's test takes (0.687 against 0.699).
 """
 import dataclasses
 import logging
@@ -31,7 +40,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from talkmesh.core.errors import InputError
-from talkmesh.mmm.phones import seen_columns, segments, training_set
+from talkmesh.mmm.phones import seen_columns, segments, training_set, whole_runs
 
 log = logging.getLogger("talkmesh")
 
@@ -124,7 +133,7 @@ def _blend(runs, frames, fps, log_strengths, decay_per_s, core_fraction, phone_c
     return shares.T
 
 
-def fit_dominance(parameters, labels, spans, fps, projection=None, iterations=60):
+def fit_dominance(parameters, labels, spans, fps, projection=None, takes=None, iterations=60):
     """A dominance model of a corpus's per-frame parameters (module docstring).
 
     Parameters
@@ -140,6 +149,8 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, iterations=60
     projection : (d, q) float, optional
         What the error is measured on: ``parameters @ projection``; default each dimension in units of its
         standard deviation.
+    takes : list of (start, stop), optional
+        The corpus's takes (default one): a sentence's first and last phone are read whole, but never past its take.
     iterations : int
         Function evaluations of the nonlinear fit (each solves the targets once).
 
@@ -152,7 +163,10 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, iterations=60
     """
     parameters, labels, train, phones, counts = training_set(parameters, labels, spans, "dominance model")
     column = {phone: i for i, phone in enumerate(phones)}
-    runs = [[(column[phone], start, stop) for phone, start, stop in segments(labels[a:b])] for a, b in spans]
+    # a sentence's phones as the corpus has them: the silences it was cut in keep their whole length (within the
+    # take), for a phone's core is the middle of all of it; only the sentence's own frames are fitted
+    contexts = [whole_runs(labels, a, b, takes) for a, b in spans]
+    runs = [[(column[phone], start, stop) for phone, start, stop in segments(labels[lo:hi])] for lo, hi in contexts]
     targets = parameters[train]
     projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
     # the error through the projection in as few columns as the parameters have: ||E P|| = ||E U S|| (P = U S V^T)
@@ -167,7 +181,8 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, iterations=60
 
     def solve(x):
         log_strengths, decay, core = unpack(x)
-        shares = np.vstack([_blend(r, b - a, fps, log_strengths, decay, core, count) for r, (a, b) in zip(runs, spans)])
+        shares = np.vstack([_blend(r, hi - lo, fps, log_strengths, decay, core, count)[a - lo:b - lo]
+                            for r, (lo, hi), (a, b) in zip(runs, contexts, spans)])
         gram = shares.T @ shares
         fitted = np.linalg.solve(gram + 1e-6 * np.trace(gram) / count * np.eye(count), shares.T @ targets)
         return shares, fitted

@@ -29,7 +29,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.mmm.dominance import DominanceModel
-from talkmesh.mmm.phones import normalized, seen_columns, training_set
+from talkmesh.mmm.phones import normalized, seen_columns, training_set, whole_runs
 from talkmesh.mmm.trajectory import PhonemeModels
 
 log = logging.getLogger("talkmesh")
@@ -161,10 +161,12 @@ def _shifted(rows, offset_s, fps):
     return np.clip(np.round(rows + offset_s * fps).astype(np.int64), 0, len(rows) - 1)
 
 
-def sentence_error(model, parameters, labels, spans, train_spans, projection=None, audio=None):
+def sentence_error(model, parameters, labels, spans, train_spans, projection=None, audio=None, takes=None):
     """How far a model's synthesis of some corpus sentences is from their parameters, in the units the phone-window
     model is tuned in: the RMS of ``(synthesized - analysed) @ projection`` without each sentence's mean error, over
-    the RMS spread of the projected training frames.
+    the RMS spread of the projected training frames. With ``takes`` (the corpus's, `talkmesh.mmm.phones.take_spans`),
+    each sentence is synthesized with the whole of the silences it was cut in (`talkmesh.mmm.phones.whole_runs`), as
+    an utterance is, and only its own frames are measured.
 
     Parameters
     ----------
@@ -178,6 +180,7 @@ def sentence_error(model, parameters, labels, spans, train_spans, projection=Non
         As for :func:`fit_phone_window` (default each dimension over its training standard deviation).
     audio : (T, b) float, optional
         The corpus frames' audio features, for a model that reads them.
+    takes : list of (start, stop), optional
 
     Returns
     -------
@@ -189,7 +192,9 @@ def sentence_error(model, parameters, labels, spans, train_spans, projection=Non
     spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
     squared = 0.0
     for a, b in spans:
-        error = (model.predict(labels[a:b], audio=audio_rows(audio, a, b)) - parameters[a:b]) @ projection
+        lo, hi = whole_runs(labels, a, b, takes) if takes is not None else (a, b)
+        synthesized = model.predict(labels[lo:hi], audio=audio_rows(audio, lo, hi))[a - lo:b - lo]
+        error = (synthesized - parameters[a:b]) @ projection
         squared += float(np.sum((error - error.mean(0)) ** 2))
     return float(np.sqrt(squared / (sum(b - a for a, b in spans) * projection.shape[1])) / spread)
 

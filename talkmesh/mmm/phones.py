@@ -175,6 +175,31 @@ def take_spans(frame_count, clip_starts=None):
     return list(zip(starts, [*starts[1:], int(frame_count)]))
 
 
+def whole_runs(labels, start, stop, takes=None):
+    """A sentence's frames widened to the whole of the phone runs it cuts, within its take: a corpus sentence is
+    cut in the middle of a silence, an utterance is spoken from silence to silence.
+
+    Parameters
+    ----------
+    labels : (T,) str
+    start, stop : int
+        The sentence, half-open.
+    takes : list of (start, stop), optional
+        The corpus's takes (:func:`take_spans`; default one).
+
+    Returns
+    -------
+    (lo, hi) : int
+    """
+    first, last = next(((a, b) for a, b in takes if a <= start < b), (0, len(labels))) if takes else (0, len(labels))
+    lo, hi = start, stop
+    while lo > first and labels[lo - 1] == labels[start]:
+        lo -= 1
+    while hi < last and labels[hi] == labels[stop - 1]:
+        hi += 1
+    return lo, hi
+
+
 def utterance_ranges(labels, min_silence_frames=10, clip_starts=None):
     """Split a corpus's frame labels into utterances at silences of at least ``min_silence_frames``.
 

@@ -162,7 +162,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     window wins over the phoneme trajectories, for the example weights (0.59 against 0.70; the meshes' inner-lip
     gap against the landmark detector on his video correlates 0.81 against 0.74) and the MMM parameters (0.53
     against 0.65); on the studio's seed 0 the phoneme trajectories win both (0.45 against 0.54, 0.77 against
-    0.83): its speaker is animated by phone targets and a smoothing, the trajectory model's own form.
+    0.83): its speaker is animated by phone targets and a smoothing, the trajectory model's own form. Over the
+    corpus animation, the dominance model wins on every studio corpus (seed 0: 0.350 against the phonemes' 0.424)
+    and the phone window stays ahead on GRID s1 (0.687 against 0.699).
 
     Parameters
     ----------
@@ -211,13 +213,15 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         figures |= {"trajectory_test_nrmse_phone_window": float(np.sqrt(squared / count)),
                     "phone_window_ridge": report["ridge"]}
         models["phone_window"] = window
+    takes = phones.take_spans(len(labels), clip_starts)
     if "dominance" in names:
         # it has nothing to tune, so it learns from the tuning sentences too (studio seeds 1, 2, 4 and 5 at 45 s,
         # corpus test sentences: 0.458, 0.329, 0.387, 0.360 -> 0.372, 0.317, 0.385, 0.372)
         models["dominance"], _ = dominance.fit_dominance(parameters, labels, sets["train"] + sets["tune"], fps,
-                                                         projection)
+                                                         projection, takes)
+    # each test sentence synthesized from silence to silence, as an utterance is
     errors = {name: phone_window.sentence_error(model, parameters, labels, sets["test"], sets["train"], projection,
-                                                audio)
+                                                audio, takes)
               for name, model in models.items()}
     chosen = min(names, key=errors.get)
     log.info("speech model: " + ", ".join(f"{name} {error:.4f}" for name, error in errors.items())
