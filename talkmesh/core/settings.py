@@ -108,7 +108,7 @@ class TrajectorySettings:
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = None
-    model: str = "auto"
+    model: str | list = "auto"   # a model of talkmesh.mmm.phone_window.MODELS, "auto", or a list to choose among
     window_s: float = 0.36
     remove_take_means: bool = True
     audio_window_s: float | None = 0.08
