@@ -7,7 +7,7 @@ from helpers.phone_corpus import random_phone_labels
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
-from talkmesh.mmm import phones, synthesis
+from talkmesh.mmm import dominance, phones, synthesis
 from talkmesh.mmm.dominance import fit_dominance
 from talkmesh.mmm.phone_window import candidates, fit_phone_window, read_speech_model, sentence_error
 
@@ -97,3 +97,17 @@ def test_bad_model_settings_and_empty_utterances_are_refused():
         model.predict(np.array([], str))
     with pytest.raises(InputError, match="no training sentences"):
         fit_dominance(parameters, labels, [], FPS)
+
+
+def test_a_long_utterance_blends_block_by_block_as_it_would_whole():
+    labels, parameters = coarticulated_corpus(seed=4, sentences=10)
+    _, sets = phones.corpus_split(labels)
+    model, _ = fit_dominance(parameters, labels, sets["train"], FPS)
+    long_labels = np.concatenate([labels] * 25)                 # 12,450 frames: 8 min at 25 fps, 13 blocks
+    assert len(long_labels) > 10 * dominance.BLOCK_FRAMES
+    blocks = model.predict(long_labels)
+    with pytest.MonkeyPatch.context() as patch:                 # one block: every phone against every frame
+        patch.setattr(dominance, "BLOCK_FRAMES", len(long_labels))
+        patch.setattr(dominance, "REACH_S", np.inf)
+        whole = model.predict(long_labels)
+    np.testing.assert_allclose(blocks, whole, atol=1e-9)

@@ -118,6 +118,14 @@ class DominanceModel:
                    targets=np.asarray(arrays[f"{prefix}targets"], np.float64), fps=float(arrays[f"{prefix}fps"]))
 
 
+REACH_S = 3.0
+"""A phone further than this from a block of frames is left out of their blend: at the decays fitted (18-30/s) its
+dominance there is below e^-54 of its own, so a long utterance costs memory in proportion to its length, not its
+square."""
+
+BLOCK_FRAMES = 1000
+
+
 def _blend(runs, frames, fps, log_strengths, decay_per_s, core_fraction, phone_count):
     """(frames, phone_count): the dominance-normalized share of each phone column at each frame's middle."""
     times = (np.arange(frames) + 0.5) / fps
@@ -125,11 +133,14 @@ def _blend(runs, frames, fps, log_strengths, decay_per_s, core_fraction, phone_c
     starts = np.array([start for _, start, _ in runs]) / fps
     stops = np.array([stop for _, _, stop in runs]) / fps
     centres, halves = 0.5 * (starts + stops), 0.5 * core_fraction * (stops - starts)
-    distance = np.maximum(np.abs(times[:, None] - centres[None, :]) - halves[None, :], 0.0)
-    dominance = np.exp(log_strengths[columns][None, :] - decay_per_s * distance)  # (frames, segments)
-    dominance /= dominance.sum(axis=1, keepdims=True)
     shares = np.zeros((phone_count, frames))
-    np.add.at(shares, columns, dominance.T)
+    for first in range(0, frames, BLOCK_FRAMES):
+        block = times[first:first + BLOCK_FRAMES]
+        near = np.flatnonzero((starts < block[-1] + REACH_S) & (stops > block[0] - REACH_S))
+        distance = np.maximum(np.abs(block[:, None] - centres[None, near]) - halves[None, near], 0.0)
+        dominance = np.exp(log_strengths[columns[near]][None, :] - decay_per_s * distance)  # (block, near)
+        dominance /= dominance.sum(axis=1, keepdims=True)
+        np.add.at(shares[:, first:first + len(block)], columns[near], dominance.T)
     return shares.T
 
 
