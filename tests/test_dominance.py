@@ -39,14 +39,14 @@ def test_it_learns_which_phones_hold_the_mouth_and_predicts_unseen_sentences():
     _, sets = phones.corpus_split(labels)
     model, report = fit_dominance(parameters, labels, sets["train"], FPS)   # a sentence's silences read whole
     strength = dict(zip(model.phones, model.strengths))
-    assert 7 < strength["M"] / strength["T"] < 14 and 7 < strength["M"] / strength["N"] < 14, strength  # made: 10
-    assert abs(model.decay_per_s - 20) < 3 and abs(model.core_fraction - 0.5) < 0.1, report  # measured 20.7, 0.51
+    assert 7 < strength["M"] / strength["T"] < 14 and 7 < strength["M"] / strength["N"] < 14, strength  # made: 10, measured 10.0
+    assert abs(model.decay_per_s - 20) < 3 and abs(model.core_fraction - 0.5) < 0.1, report  # measured 19.9, 0.50
     takes = [(0, len(labels))]
     error = sentence_error(model, parameters, labels, sets["test"], sets["train"], takes=takes)
     window, _ = fit_phone_window(parameters, labels, sets["train"], FPS, 0.36, tune_spans=sets["tune"])
     window_error = sentence_error(window, parameters, labels, sets["test"], sets["train"], takes=takes)
     # a linear window cannot make a weak phone's say depend on its neighbours' strengths
-    assert error < 0.1 and error < 0.5 * window_error, (error, window_error)   # measured 0.042 and 0.289
+    assert error < 0.1 and error < 0.5 * window_error, (error, window_error)   # measured 0.024 and 0.289
 
 
 def test_a_list_of_models_keeps_the_nearest_and_the_file_synthesizes_with_it(tmp_path):
