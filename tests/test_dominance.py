@@ -39,7 +39,8 @@ def test_it_learns_which_phones_hold_the_mouth_and_predicts_unseen_sentences():
     _, sets = phones.corpus_split(labels)
     model, report = fit_dominance(parameters, labels, sets["train"], FPS)   # a sentence's silences read whole
     strength = dict(zip(model.phones, model.strengths))
-    assert 7 < strength["M"] / strength["T"] < 14 and 7 < strength["M"] / strength["N"] < 14, strength  # made: 10, measured 10.0
+    # made 10, measured 10.0
+    assert 7 < strength["M"] / strength["T"] < 14 and 7 < strength["M"] / strength["N"] < 14, strength
     assert abs(model.decay_per_s - 20) < 3 and abs(model.core_fraction - 0.5) < 0.1, report  # measured 19.9, 0.50
     takes = [(0, len(labels))]
     error = sentence_error(model, parameters, labels, sets["test"], sets["train"], takes=takes)

@@ -58,8 +58,8 @@ def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None)
         smoother on the training sentences (`talkmesh.mmm.trajectory.fit_means`, this ridge weight in frames),
         then ``lam`` and the variances are trained again for them (see `talkmesh.mmm.trajectory`); ``model``,
         what the mouth is synthesized with (``phonemes``, ``phone_window`` with its ``window_s``, ``dominance``, a
-        list of them or ``auto``; see :func:`train_speech_model`); ``audio_window_s``, how far either side of each frame the phone window
-        reads the audio's energies (null: the phones alone).
+        list of them or ``auto``; see :func:`train_speech_model`); ``audio_window_s``, how far either side of each
+        frame the phone window reads the audio's energies (null: the phones alone).
     audio_path : str or Path, optional
         The corpus audio (``results/corpus/audio.wav``), for a phone window that reads it.
 

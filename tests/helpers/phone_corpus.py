@@ -7,7 +7,8 @@ def random_phone_labels(spoken, rng, sentences, lengths=(3, 9)):
     half-open range), with 12 silent frames before, between and after them. list of str"""
     labels = []
     for _ in range(sentences):
-        labels += ["SIL"] * 12 + [spoken[i] for i in rng.integers(0, len(spoken), 8) for _ in range(rng.integers(*lengths))]
+        phones = rng.integers(0, len(spoken), 8)
+        labels += ["SIL"] * 12 + [spoken[i] for i in phones for _ in range(rng.integers(*lengths))]
     return labels + ["SIL"] * 12
 
 
