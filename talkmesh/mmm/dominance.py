@@ -40,7 +40,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from talkmesh.core.errors import InputError
-from talkmesh.mmm.phones import seen_columns, segments, training_set, whole_runs
+from talkmesh.mmm.phones import require_frames, seen_columns, segments, training_set, whole_runs
 
 log = logging.getLogger("talkmesh")
 
@@ -84,8 +84,9 @@ class DominanceModel:
 
     def blend(self, labels, fps=None):
         """(T, p) float64: each frame's share of every phone's target (rows sum to 1). labels (T,) str."""
-        return _blend(self.phone_runs(labels), len(labels), self.fps if fps is None else float(fps),
-                      np.log(self.strengths), self.decay_per_s, self.core_fraction, len(self.phones))
+        fps = self.fps if fps is None else float(fps)
+        return _blend(_timed(self.phone_runs(labels), fps), len(labels), fps, np.log(self.strengths),
+                      self.decay_per_s, self.core_fraction, len(self.phones))
 
     def phone_runs(self, labels):
         """list of (column, start, stop): the label sequence's phone segments, in frames, by phone column."""
@@ -95,9 +96,7 @@ class DominanceModel:
     def predict(self, labels, fps=None, audio=None):
         """The parameters of every frame of a label sequence at ``fps`` (default the corpus's). labels (T,) str;
         ``audio`` is ignored (the model reads phones only); returns (T, d) float64."""
-        if len(labels) == 0:
-            raise InputError("utterance", "has zero length (no frames to animate)",
-                             "give speech at least one video frame long (34 ms at 29.97 fps)")
+        require_frames(labels)
         return self.blend(labels, fps) @ self.targets
 
     def to_arrays(self, prefix="dominance_"):
@@ -126,12 +125,18 @@ square."""
 BLOCK_FRAMES = 1000
 
 
-def _blend(runs, frames, fps, log_strengths, decay_per_s, core_fraction, phone_count):
-    """(frames, phone_count): the dominance-normalized share of each phone column at each frame's middle."""
+def _timed(runs, fps):
+    """A list of (column, start, stop) phone runs in frames as arrays: columns (s,) int, starts and stops (s,) in
+    seconds."""
+    columns, starts, stops = (np.array(values) for values in zip(*runs))
+    return columns, starts / fps, stops / fps
+
+
+def _blend(timed, frames, fps, log_strengths, decay_per_s, core_fraction, phone_count):
+    """(frames, phone_count): the dominance-normalized share of each phone column at each frame's middle, of the
+    phone runs ``timed`` (:func:`_timed`)."""
+    columns, starts, stops = timed
     times = (np.arange(frames) + 0.5) / fps
-    columns = np.array([column for column, _, _ in runs])
-    starts = np.array([start for _, start, _ in runs]) / fps
-    stops = np.array([stop for _, _, stop in runs]) / fps
     centres, halves = 0.5 * (starts + stops), 0.5 * core_fraction * (stops - starts)
     shares = np.zeros((phone_count, frames))
     for first in range(0, frames, BLOCK_FRAMES):
@@ -177,7 +182,8 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, takes=None, i
     # a sentence's phones as the corpus has them: the silences it was cut in keep their whole length (within the
     # take), for a phone's core is the middle of all of it; only the sentence's own frames are fitted
     contexts = [whole_runs(labels, a, b, takes) for a, b in spans]
-    runs = [[(column[phone], start, stop) for phone, start, stop in segments(labels[lo:hi])] for lo, hi in contexts]
+    timed = [_timed([(column[phone], start, stop) for phone, start, stop in segments(labels[lo:hi])], fps)
+             for lo, hi in contexts]   # once: every evaluation of the fit reuses them
     targets = parameters[train]
     projection = np.diag(1.0 / (targets.std(0) + 1e-12)) if projection is None else np.asarray(projection, np.float64)
     # the error through the projection in as few columns as the parameters have: ||E P|| = ||E U S|| (P = U S V^T)
@@ -192,8 +198,8 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, takes=None, i
 
     def solve(x):
         log_strengths, decay, core = unpack(x)
-        shares = np.vstack([_blend(r, hi - lo, fps, log_strengths, decay, core, count)[a - lo:b - lo]
-                            for r, (lo, hi), (a, b) in zip(runs, contexts, spans)])
+        shares = np.vstack([_blend(runs, hi - lo, fps, log_strengths, decay, core, count)[a - lo:b - lo]
+                            for runs, (lo, hi), (a, b) in zip(timed, contexts, spans)])
         gram = shares.T @ shares
         fitted = np.linalg.solve(gram + 1e-6 * np.trace(gram) / count * np.eye(count), shares.T @ targets)
         return shares, fitted
@@ -207,7 +213,7 @@ def fit_dominance(parameters, labels, spans, fps, projection=None, takes=None, i
     solution = least_squares(residual, start, max_nfev=iterations, diff_step=1e-3)
     log_strengths, decay, core = unpack(solution.x)
     shares, fitted = solve(solution.x)
-    model = DominanceModel(phones=list(phones), counts=counts.astype(np.int64),
+    model = DominanceModel(phones=list(phones), counts=counts,
                            strengths=np.exp(log_strengths - log_strengths.max()), decay_per_s=decay,
                            core_fraction=core, targets=fitted, fps=float(fps))
     nrmse = float(np.sqrt(np.mean(((shares @ fitted - targets) @ measure) ** 2)) / spread)

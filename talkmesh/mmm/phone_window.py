@@ -29,7 +29,7 @@ import numpy as np
 
 from talkmesh.core.errors import InputError
 from talkmesh.mmm.dominance import DominanceModel
-from talkmesh.mmm.phones import normalized, seen_columns, training_set, whole_runs
+from talkmesh.mmm.phones import normalized, require_frames, seen_columns, training_set, whole_runs
 from talkmesh.mmm.trajectory import PhonemeModels
 
 log = logging.getLogger("talkmesh")
@@ -125,9 +125,7 @@ class PhoneWindowModel:
     def predict(self, labels, fps=None, audio=None):
         """The parameters of every frame of a label sequence at ``fps`` (default the corpus's). labels (T,) str;
         ``audio`` (T, b) the frames' audio features, when the model reads them; returns (T, d) float64."""
-        if len(labels) == 0:
-            raise InputError("utterance", "has zero length (no frames to animate)",
-                             "give speech at least one video frame long (34 ms at 29.97 fps)")
+        require_frames(labels)
         return (self.features(labels, fps, audio) - self.feature_mean) @ self.coefficients + self.output_mean
 
     def to_arrays(self, prefix="window_"):
@@ -243,7 +241,7 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
         projected parameters) over the RMS spread of the projected training frames.
     """
     parameters, labels, train, phones, counts = training_set(parameters, labels, spans, "phone-window model")
-    shell = PhoneWindowModel(phones=list(phones), counts=counts.astype(np.int64),
+    shell = PhoneWindowModel(phones=list(phones), counts=counts,
                              offsets_s=window_offsets(window_s, fps), coefficients=np.zeros((0, 0)),
                              feature_mean=np.zeros(0), output_mean=np.zeros(parameters.shape[1]), ridge=0.0,
                              fps=float(fps))

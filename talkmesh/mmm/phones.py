@@ -114,6 +114,13 @@ def training_set(parameters, labels, spans, model):
     return parameters, labels, train, phones, counts.astype(np.int64)
 
 
+def require_frames(labels):
+    """Refuse an utterance of no frames (every speech model's synthesis), with the fix."""
+    if len(labels) == 0:
+        raise InputError("utterance", "has zero length (no frames to animate)",
+                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+
+
 def segments(labels):
     """Runs of one label in a per-frame label sequence.
 
@@ -191,7 +198,7 @@ def whole_runs(labels, start, stop, takes=None):
     -------
     (lo, hi) : int
     """
-    first, last = next(((a, b) for a, b in takes if a <= start < b), (0, len(labels))) if takes else (0, len(labels))
+    first, last = next((a, b) for a, b in (takes or [(0, len(labels))]) if a <= start < b)
     lo, hi = start, stop
     while lo > first and labels[lo - 1] == labels[start]:
         lo -= 1

@@ -27,7 +27,7 @@ from scipy.linalg import solveh_banded
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
-from talkmesh.mmm.phones import SILENCE, durations, normalized, phone_class, segments
+from talkmesh.mmm.phones import SILENCE, durations, normalized, phone_class, require_frames, segments
 
 log = logging.getLogger("talkmesh")
 
@@ -280,9 +280,7 @@ def _check_order(order):
 def _system(models, labels, smoothness=None, variances=None):
     """Per-dimension banded systems ``(diag(a_k) + lam W'W) y_k = a_k mu_k`` of an utterance."""
     labels = list(labels)
-    if len(labels) == 0:
-        raise InputError("utterance", "has zero length (no frames to animate)",
-                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    require_frames(labels)
     _check_order(models.order)
     means, target_variances, phone_index = models.targets(labels)
     if variances is not None:
@@ -583,9 +581,7 @@ def viseme_lookup(models, prototype_parameters, labels):
         Piecewise constant.
     """
     labels = list(labels)
-    if len(labels) == 0:
-        raise InputError("utterance", "has zero length (no frames to animate)",
-                         "give speech at least one video frame long (34 ms at 29.97 fps)")
+    require_frames(labels)
     if models.sample_means is not None:  # targets fitted through the smoother overshoot; a lookup wants the means
         models = dataclasses.replace(models, means=models.sample_means)
     means, _, _ = models.targets(labels)
