@@ -19,9 +19,11 @@ frames of the largest lip-vertex distance) for hard and soft constraints in both
 Run: python -m benchmarks.meshik_loo  ->  results/benchmarks/meshik_loo.json
 """
 import os
+import sys
 
-for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-    os.environ.setdefault(variable, "1")  # one core, before numpy loads BLAS
+if "numpy" not in sys.modules:  # imported into a process already running (the tests): its threads are set
+    for variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")  # one core, before numpy loads BLAS
 
 import json  # noqa: E402
 import time  # noqa: E402

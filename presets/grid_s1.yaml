@@ -2,7 +2,8 @@
 # Run from the repository's root, with the data at ../shared/data (see its README):
 #   snakemake --configfile presets/grid_s1.yaml --cores 2
 # Training: the 50 clips at positions 0, 5, 10, ... of the 250 sorted by name (150 s, 3,750 frames), each with
-# its .align word timing (the words to align, and a known alignment for results/metrics/align.json).
+# its .align word timing (the words to align, a known alignment for results/metrics/align.json, and what his phone
+# models for aligning the test sentences are learnt from: align.corpus_speaker).
 # Test sentences: the 5 clips at positions 2, 52, 102, 152, 202, never in training: their audio and words as
 # utterances (the speech path; their words from their .align files, whose timing only measures the alignment),
 # their video as drive videos of the same name (tracking and MeshIK on his real face), and
@@ -63,6 +64,9 @@ corpus:
     - ../shared/data/video/grid_s1/video/swbo9s.mpg
     - ../shared/data/video/grid_s1/video/swiu5s.mpg
   transcript: ../shared/data/video/grid_s1/align
+
+align:
+  corpus_speaker: true  # the test sentences are his: aligned with his phone models, learnt from the training takes
 
 meshes:
   examples:

@@ -221,10 +221,13 @@ def silent_audio(tmp_path):
 
 
 @pytest.mark.parametrize("case", ["unreadable audio", "silent audio", "empty transcript", "missing model file",
-                                  "model of another version"])
+                                  "model of another version", "no phone models of the corpus speaker"])
 def test_bad_input_names_the_file_and_the_fix_and_writes_nothing(case, tiny_run, tmp_path, capsys):
     model, audio, transcript = tiny_run, tiny_run / "demo/heldout/heldout01/audio.wav", "hello"
-    if case == "unreadable audio":
+    options = []
+    if case == "no phone models of the corpus speaker":  # the demo run has text transcripts: none are made
+        options, where = ["--corpus-speaker"], "speaker_aligner.npz: does not exist"
+    elif case == "unreadable audio":
         audio, where = bad_audio(tmp_path), "broken.wav: "
     elif case == "silent audio":
         audio, where = silent_audio(tmp_path), "quiet.flac: is silent"
@@ -242,7 +245,7 @@ def test_bad_input_names_the_file_and_the_fix_and_writes_nothing(case, tiny_run,
         else:
             np.savez(model / "meshik/speech_model.npz", means=np.zeros((3, 4)))  # an older layout of the model
             where = "speech_model.npz: holds no phoneme models"
-    status, _, err = run(["animate", model, audio, "-t", transcript, "-o", tmp_path / "out"], capsys)
+    status, _, err = run(["animate", model, audio, "-t", transcript, "-o", tmp_path / "out", *options], capsys)
     assert status == 2 and where in err and "; fix: " in err, err
     assert not (tmp_path / "out").exists() and not leftovers(tmp_path)
 

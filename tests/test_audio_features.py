@@ -7,6 +7,7 @@ from helpers.phone_corpus import smoothed_phone_corpus
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
+from talkmesh.io import audio
 from talkmesh.io.audio import write_wav
 from talkmesh.mmm import audio_features, phones, synthesis
 from talkmesh.mmm.phone_window import fit_phone_window, read_speech_model
@@ -22,13 +23,13 @@ def tone(hz, seconds, start_s=0.0, level=0.3):
 
 
 def test_a_tone_lights_the_band_of_its_frequency_from_the_frame_it_starts():
-    track = audio_features.log_mel_track(tone(1000.0, 2.0, start_s=1.0))
-    assert track.shape == (2 * RATE // 160 + 1, audio_features.BANDS)
-    filters = audio_features.mel_filterbank()
+    track = audio.log_mel_track(tone(1000.0, 2.0, start_s=1.0))
+    assert track.shape == (2 * RATE // 160 + 1, audio.BANDS)
+    filters = audio.mel_filterbank()
     band = int(np.argmax(filters[:, round(1000.0 / (RATE / 512))]))
     assert int(np.argmax(track[150])) == band  # at 1.5 s the 1 kHz band is the loudest
     frames = audio_features.frame_features(track, 50, 25.0)  # 2 s of 25 fps video
-    assert frames.shape == (50, audio_features.BANDS)
+    assert frames.shape == (50, audio.BANDS)
     loud = frames[:, band] > frames[:, band].min() + 0.5 * np.ptp(frames[:, band])
     assert not loud[:24].any() and loud[26:].all()  # the tone starts at frame 25
 
@@ -53,7 +54,7 @@ def test_each_take_is_normalized_on_its_own():
 def test_speech_features_read_an_audio_file_per_video_frame(tmp_path):
     write_wav(tmp_path / "speech.wav", tone(440.0, 1.0, start_s=0.5).astype(np.float32), RATE)
     features = audio_features.speech_features(tmp_path / "speech.wav", 30, 29.97)
-    assert features.shape == (30, audio_features.BANDS) and np.isfinite(features).all()
+    assert features.shape == (30, audio.BANDS) and np.isfinite(features).all()
     assert features[20:].mean() > features[:14].mean()  # louder once the tone starts, 0.5 s = frame 15
 
 
@@ -104,3 +105,4 @@ def test_without_audio_window_the_model_reads_the_phones_alone():
     model, _ = fit_phone_window(parameters, labels, sets["train"], 25.0, 0.2, ridges=(3.0,), audio=audio)
     assert not model.reads_audio
     assert audio_features.for_model(model, None, 10, 25.0) is None
+

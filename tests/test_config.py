@@ -45,6 +45,16 @@ def test_snakemake_stops_at_start_up_on_a_wrong_key(repo_root, tmp_path):
     assert not (tmp_path / "results").exists()
 
 
+def test_the_corpus_speaker_s_phone_models_need_a_corpus_with_known_word_timing(repo_root, tmp_path):
+    # the demo corpus has a text transcript: nothing to learn his voice from
+    result = subprocess.run(["snakemake", "-s", str(repo_root / "Snakefile"), "--directory", str(tmp_path), "-n",
+                             "--cores", "1", "--config", "align={corpus_speaker: true}"], capture_output=True, text=True)
+    assert result.returncode != 0
+    text = result.stdout + result.stderr
+    assert "config key align.corpus_speaker" in text and "set align.corpus_speaker to false" in text
+    assert not (tmp_path / "results").exists()
+
+
 @pytest.mark.parametrize("section, key, text, value", [
     ("demo", "seconds", "11", 11), ("demo", "seconds", "2.5", 2.5), ("meshik", "constraint_weight", "1e-2", 0.01),
     ("meshes", "simplify_to", "null", None), ("meshik", "weight_bounds", ["0", "1.5"], [0, 1.5]),

@@ -159,7 +159,7 @@ def transcript_argument(value):
     return text
 
 
-def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DEFAULT_FORMATS):
+def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DEFAULT_FORMATS, corpus_speaker=False):
     """Animate one utterance with a loaded model and write the chosen deliverables to ``out_folder``.
 
     Parameters
@@ -176,6 +176,10 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
         recognizes them first.
     formats : sequence of str
         Of :data:`FORMATS`.
+    corpus_speaker : bool
+        The corpus's speaker says the line: its pocketsphinx alignment is realigned with his phone models
+        (``corpus/speaker_aligner.npz``, which a run makes with ``align.corpus_speaker: true``), as
+        ``align_utterance`` does then.
 
     Returns
     -------
@@ -190,6 +194,7 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
         written to ``out_folder``.
     """
     from talkmesh.corpus.align import align
+    from talkmesh.corpus.speaker_align import realign_recording
     from talkmesh.io.textgrid import frame_labels, utterance_frame_count, write_textgrid
     from talkmesh.meshik.speech import blend_meshes, speech_weights, write_blended_meshes
 
@@ -206,6 +211,8 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
 
     textgrid = transcript if isinstance(transcript, Path) and transcript.suffix == ".TextGrid" else None
     alignment = align(audio_path, transcript=None if textgrid else transcript, textgrid=textgrid)
+    if corpus_speaker and textgrid is None:
+        alignment = realign_recording(_speaker_aligner(model), audio_path, alignment)
     frame_count = utterance_frame_count(alignment.duration_s, SPEECH_FPS)
     labels = frame_labels(alignment, SPEECH_FPS, frame_count)
     lap("align")
@@ -227,6 +234,18 @@ def animate_utterance(model, audio_path, out_folder, transcript=None, formats=DE
     files = [out_folder / "alignment.TextGrid"] + [out_folder / file for name in formats for file in OUTPUT_FILES[name]]
     return {"files": files, "frame_count": frame_count, "fps": SPEECH_FPS, "duration_s": alignment.duration_s,
             "words": [word.label for word in alignment.words], "seconds": seconds}
+
+
+def _speaker_aligner(model):
+    """The run's phone models of its corpus speaker; InputError with the fix when the run made none."""
+    from talkmesh.core.errors import InputError
+
+    path = model.folder / "corpus" / "speaker_aligner.npz"
+    if not path.is_file():
+        raise InputError(path, "does not exist: this run learnt no phone models of its corpus's speaker",
+                         "leave out --corpus-speaker, or rerun the workflow with align.corpus_speaker: true (its "
+                         "corpus takes need their word timing)")
+    return path
 
 
 def _write_format(name, model, weights, meshes, folder, audio_path, alignment):

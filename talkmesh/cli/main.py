@@ -45,7 +45,7 @@ def build_parser():
                                   description=DESCRIPTION, epilog=EPILOG,
                                   formatter_class=argparse.RawDescriptionHelpFormatter,
                                   usage="talkmesh animate [-h] [--transcript TEXT_OR_FILE] [--format FORMATS] "
-                                        "[-o OUT] MODEL (AUDIO | --batch LINES.tsv)")
+                                        "[-o OUT] [--corpus-speaker] MODEL (AUDIO | --batch LINES.tsv)")
     animate.add_argument("model", metavar="MODEL", help="a finished run's results/ folder (or the run's folder)")
     animate.add_argument("audio", metavar="AUDIO", nargs="?", help="the speech to animate")
     animate.add_argument("-t", "--transcript", metavar="TEXT_OR_FILE",
@@ -59,6 +59,9 @@ def build_parser():
     animate.add_argument("--batch", metavar="LINES.tsv",
                          help="animate every line of a tab-separated file of 'audio<TAB>transcript' (transcript "
                               "may be empty; paths relative to the file), loading the model once (default: none)")
+    animate.add_argument("--corpus-speaker", action="store_true",
+                         help="the corpus's speaker says the line: align it with his phone models (a run with "
+                              "align.corpus_speaker: true makes them; default: off, pocketsphinx's alignment)")
     animate.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors (default: off)")
     return parser
 
@@ -117,7 +120,8 @@ def _animate(arguments):
     failed = 0
     for (number, audio, transcript), folder in zip(lines, folders):
         try:
-            result = animate_utterance(model, audio, folder, transcript=transcript, formats=formats)
+            result = animate_utterance(model, audio, folder, transcript=transcript, formats=formats,
+                                       corpus_speaker=arguments.corpus_speaker)
         except InputError as error:
             if number is None:
                 raise

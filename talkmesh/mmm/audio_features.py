@@ -17,57 +17,11 @@ synthesized inner-lip gap against the landmark detector on his video correlates 
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.io.audio import read_audio
+from talkmesh.io.audio import BANDS, TRACK_RATE, log_mel_track, read_audio
 from talkmesh.mmm.phones import take_spans
 
 SAMPLE_RATE = 16000
 """Rate the audio is read at, Hz."""
-
-TRACK_RATE = 100
-"""Log mel vectors per second of audio."""
-
-BANDS = 24
-"""Mel bands, from 60 to 7600 Hz."""
-
-WINDOW_S = 0.025
-"""Length of each analysis window, seconds."""
-
-_FFT_SIZE = 512
-_POWER_FLOOR = 1e-8  # about -80 dB of full scale: digital silence (synthetic speech) stays finite
-
-
-def mel_filterbank(bands=BANDS, sample_rate=SAMPLE_RATE, fft_size=_FFT_SIZE, low_hz=60.0, high_hz=7600.0):
-    """(bands, fft_size // 2 + 1) float64: triangular filters equally spaced on the mel scale."""
-    def mel(hz):
-        return 2595.0 * np.log10(1.0 + hz / 700.0)
-
-    edges = 700.0 * (10.0 ** (np.linspace(mel(low_hz), mel(high_hz), bands + 2) / 2595.0) - 1.0)
-    frequencies = np.fft.rfftfreq(fft_size, 1.0 / sample_rate)
-    low, centre, high = edges[:-2, None], edges[1:-1, None], edges[2:, None]
-    return np.clip(np.minimum((frequencies - low) / (centre - low), (high - frequencies) / (high - centre)), 0, None)
-
-
-def log_mel_track(samples, sample_rate=SAMPLE_RATE, bands=BANDS):
-    """Log mel energies of mono samples every ``1 / TRACK_RATE`` s.
-
-    Parameters
-    ----------
-    samples : (n,) float
-        Mono audio in [-1, 1] at ``sample_rate``.
-
-    Returns
-    -------
-    (N, bands) float64
-        Row ``k`` analyses the window centred at ``k / TRACK_RATE`` s; ``N = n // hop + 1``.
-    """
-    samples = np.asarray(samples, np.float64)
-    hop, length = sample_rate // TRACK_RATE, int(round(WINDOW_S * sample_rate))
-    count = len(samples) // hop + 1
-    padded = np.pad(samples, (length // 2, length // 2 + hop))
-    windows = np.lib.stride_tricks.sliding_window_view(padded, length)[::hop][:count] * np.hanning(length)
-    power = np.abs(np.fft.rfft(windows, _FFT_SIZE)) ** 2
-    return np.log(power @ mel_filterbank(bands, sample_rate).T + _POWER_FLOOR)
-
 
 def frame_features(track, frame_count, fps):
     """The track averaged over each video frame's span.

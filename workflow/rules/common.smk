@@ -62,6 +62,19 @@ CORPUS_TAKES = resolve_takes(f"{DEMO}/corpus.mp4", f"{DEMO}/corpus.txt") if USIN
     config["corpus"]["video"], config["corpus"]["transcript"])
 CORPUS_VIDEO = CORPUS_TAKES[0].video  # the reference take: its first frame is the corpus's reference frame
 CORPUS_KNOWN_TIMING = any((take.transcript or "").endswith(".align") for take in CORPUS_TAKES)
+SPEAKER_ALIGNER = "results/corpus/speaker_aligner.npz"
+if config["align"]["corpus_speaker"] and not any(Path(take.transcript or "").suffix in (".align", ".TextGrid")
+                                                 for take in CORPUS_TAKES):
+    from talkmesh.core.errors import InputError
+
+    raise InputError("config key align.corpus_speaker", "needs corpus takes with a known word timing (.align or "
+                     ".TextGrid transcripts) to learn the speaker's voice from, and this corpus has none",
+                     "give the takes their word timing, or set align.corpus_speaker to false")
+
+
+def speaker_aligner(wildcards=None):
+    """The corpus speaker's phone models when the utterances are his (align.corpus_speaker), else nothing."""
+    return [SPEAKER_ALIGNER] if config["align"]["corpus_speaker"] else []
 
 
 def corpus_videos(wildcards=None):

@@ -52,11 +52,39 @@ rule align_corpus:
         "../scripts/align_corpus.py"
 
 
+rule speaker_aligner:
+    """Learn the corpus speaker's voice, phone by phone, from the takes with known word timing (align.corpus_speaker):
+    HMMs that realign his utterances."""
+    input:
+        audio="results/corpus/audio.wav",
+        transcript=corpus_transcripts,
+        info="results/corpus/info.json",
+        textgrid="results/corpus/alignment.TextGrid",
+    output:
+        SPEAKER_ALIGNER,
+    params:
+        code=library_code("speaker_aligner.py"),
+        takes=take_settings(CORPUS_TAKES),
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/speaker_aligner.log",
+    benchmark:
+        "results/benchmarks/speaker_aligner.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/speaker_aligner.py"
+
+
 rule align_utterance:
-    """Force-align an utterance to animate (or recognize it first when it has no transcript)."""
+    """Force-align an utterance to animate (or recognize it first when it has no transcript); with
+    align.corpus_speaker, realign it with the corpus speaker's phone models."""
     input:
         audio=utterance_audio,
         transcript=utterance_transcript_file,
+        speaker=speaker_aligner,
     output:
         textgrid="results/speech/{utt}/alignment.TextGrid",
         labels="results/speech/{utt}/frame_phones.tsv",

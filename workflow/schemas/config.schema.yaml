@@ -15,6 +15,11 @@ properties:
         oneOf:
           - type: ["string", "null"]
           - {type: array, items: {type: string}, minItems: 1}
+  align:
+    type: object
+    additionalProperties: false
+    properties:
+      corpus_speaker: {type: boolean}
   meshes:
     type: object
     additionalProperties: false
