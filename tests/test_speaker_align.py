@@ -169,6 +169,8 @@ def test_the_corpus_speaker_aligner_is_checked_on_takes_it_was_not_trained_on(tm
     assert model.helps()
     before, after = model.validation  # measured: 0.375 -> 1.0 of the word boundaries within 40 ms
     assert after >= 0.9 and after > before + 0.3
+    assert model.validation_metrics() == {"speaker_aligner_validation_pocketsphinx_within_40ms": before,
+                                          "speaker_aligner_validation_within_40ms": after}
     assert "trained on the others: pocketsphinx" in caplog.text
 
 

@@ -126,6 +126,13 @@ class SpeakerModel:
         """Whether realigning beat pocketsphinx on the validation takes."""
         return bool(self.validation[1] > self.validation[0])
 
+    def validation_metrics(self):
+        """``validation`` for results/metrics: ``speaker_aligner_validation_within_40ms`` and pocketsphinx's
+        ``..._pocketsphinx_within_40ms`` (None without validation takes)."""
+        before, after = (None if np.isnan(value) else float(value) for value in self.validation)
+        return {"speaker_aligner_validation_pocketsphinx_within_40ms": before,
+                "speaker_aligner_validation_within_40ms": after}
+
     def to_arrays(self):
         return {"names": np.array(self.names), "weights": self.weights, "means": self.means,
                 "variances": self.variances, "stay": self.stay, "validation": self.validation}

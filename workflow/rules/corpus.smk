@@ -187,11 +187,13 @@ if not USING_DEMO:
             "../scripts/metrics_stabilize_real.py"
 
     rule metrics_align_known:
-        """The corpus alignment's word boundaries against the clips' own word timing (.align transcripts)."""
+        """The corpus alignment's word boundaries against the clips' own word timing (.align transcripts); with
+        align.corpus_speaker, the speaker aligner's check on its validation takes beside it."""
         input:
             textgrid="results/corpus/alignment.TextGrid",
             info="results/corpus/info.json",
             known=corpus_transcripts,
+            speaker=speaker_aligner,
         output:
             "results/metrics/align.json",
         params:
