@@ -153,12 +153,15 @@ def test_a_real_video_is_brought_into_the_corpus_frame_as_another_take(tmp_path)
 
 def test_the_alignment_s_summary_is_weighted_by_word_boundaries_over_the_sentences_that_have_a_timing():
     summary = real_speaker.summarize({
-        "a": {"frames": 30, "alignment_word_boundaries_within_40ms": 1.0, "alignment_word_boundaries": 12},
-        "b": {"frames": 90, "alignment_word_boundaries_within_40ms": 0.5, "alignment_word_boundaries": 4},
+        "a": {"frames": 30, "alignment_word_boundaries_within_40ms": 1.0, "alignment_word_boundaries": 12,
+              "alignment_word_boundary_error_max_ms": 30.0},
+        "b": {"frames": 90, "alignment_word_boundaries_within_40ms": 0.5, "alignment_word_boundaries": 4,
+              "alignment_word_boundary_error_max_ms": 110.0},
         "c": {"frames": 10}})
     assert summary["alignment_word_boundaries"] == 16 and summary["frames"] == 130
     assert summary["alignment_word_boundaries_within_40ms"] == pytest.approx(14 / 16)
     assert summary["alignment_word_boundaries_within_40ms_worst"] == 0.5
+    assert summary["alignment_word_boundary_error_max_ms"] == 110.0  # the largest, not a mean of the largest
 
 
 def test_closures_are_counted_over_the_sentences_and_one_without_any_does_not_count_as_closed():

@@ -216,9 +216,9 @@ def _count_of(key):
 def summarize(per_sentence):
     """Frame-weighted means over the test sentences, and the worst sentence of each correlation and distance.
 
-    Counts are summed over the sentences. A share of /p b m/ closures closed is weighted by the closures (a
-    sentence without any does not count), the alignment's figures (``alignment_``, on the sentences that have a
-    known word timing) by their word boundaries.
+    Counts are summed over the sentences, and a largest value (``_max_ms``) is the largest of them. A share of
+    /p b m/ closures closed is weighted by the closures (a sentence without any does not count), the alignment's
+    figures (``alignment_``, on the sentences that have a known word timing) by their word boundaries.
 
     Parameters
     ----------
@@ -242,6 +242,9 @@ def summarize(per_sentence):
             continue
         if key.endswith("lag_frames"):
             out[key + "_max_abs"] = int(np.max(np.abs(values)))
+            continue
+        if key.endswith("_max_ms"):
+            out[key] = float(values.max())
             continue
         count = _count_of(key)
         weights = (frames[having] if count is None
