@@ -30,6 +30,7 @@ def grid_run(repo_root, tmp_path_factory):
                               "transcript": str(grid / "align" / f"{TEST}.align")}},
         "drive": {TEST: {"video": str(grid / "video" / f"{TEST}.mpg"), "points": None}},
         "export": {"usd": False, "glb": True, "arkit_csv": False, "timeline": False, "preview": False},
+        "align": {"corpus_speaker": True},  # as the preset; six takes are too few to check his phone models on
     }
     folder = tmp_path_factory.mktemp("grid_run")
     (folder / "config.yaml").write_text(yaml.safe_dump(config))
@@ -48,6 +49,10 @@ def test_a_few_grid_takes_give_a_real_speaker_s_measures(grid_run):
     assert stabilize["rigid_jitter_stabilized_px"] < stabilize["rigid_jitter_unstabilized_px"]
     align = json.loads((grid_run / "metrics/align.json").read_text())
     assert align["clips"] == len(TRAIN) and align["inner_word_boundaries_within_40ms"] > 0.7
+    # his phone models were trained, but with no takes to check them on, the utterance keeps pocketsphinx's timing
+    assert align["speaker_aligner_validation_within_40ms"] is None
+    assert "fewer than 10 takes" in (grid_run / "logs/speaker_aligner.log").read_text()
+    assert "keeping pocketsphinx's alignment" in (grid_run / f"logs/align_utterance/{TEST}.log").read_text()
     real = json.loads((grid_run / "metrics/real_speaker.json").read_text())
     assert real["sentences"] == 1 and real["frames"] == 75
     assert real["drive_opening_correlation"] > 0.7  # the drive path follows his lips

@@ -33,10 +33,11 @@ sounds, phone by phone, and aligns his other recordings with that.
 Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its
 test sentences), with the model the preset trains on its 49 training takes: word boundaries within 40 ms of his
 ``.align`` timing 84.3 -> 89.7 % (a sentence's first word's start 50 -> 64 %, its last word's end 79 -> 93 %,
-the boundaries between 88 -> 92 %). Of the boundaries it moves by 40-100 ms, 76 % end within 40 ms (41 % were; a
-model trained alike from the takes' own files). Per take (12 boundaries) it gains 2 or more on 32 takes and loses 2 or more on 14. Choices (each on
-those takes): 3 states (2: 91.9, 4: 88.9 %), 3 Gaussians a state (1: 85.0, 2: 89.6 %, 4: 90.1 %), phones in context
-(without: 88.7 %). Trained on pocketsphinx's own alignment instead of the known timing: 83.7 %.
+the boundaries between 88 -> 92 %). Per take (12 boundaries) it gains 2 or more on 32 takes and loses 2 or more
+on 14. The choices, each measured on those takes with models trained from the training takes' own files (3
+states of 3 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4
+90.1 %; phones without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %.
+Of the boundaries it moves by 40-100 ms, 76 % end within 40 ms (41 % were).
 """
 import dataclasses
 

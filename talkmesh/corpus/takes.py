@@ -436,13 +436,17 @@ def train_speaker_aligner(audio_path, takes, info_path, textgrid_path, model_pat
         validation = np.array([np.mean(np.concatenate(part) <= 40.0) for part in errors])
     model = dataclasses.replace(speaker_align.train_speaker_model(training), validation=validation)
     speaker_align.write_speaker_model(model_path, model)
+    if np.isnan(validation).any():
+        log.warning(f"speaker aligner: {len(training)} takes, fewer than {MIN_VALIDATED_TAKES} takes to check the "
+                    "phone models on, so the utterances keep pocketsphinx's alignment; more takes with known word "
+                    "timing would help")
+        return
     log.info(f"speaker aligner: {len(training)} takes, {len(model.names)} states. Word boundaries within 40 ms of "
              f"the known timing on every {VALIDATION_EVERY}th take, trained on the others: pocketsphinx "
              f"{validation[0]:.1%}, realigned {validation[1]:.1%}")
     if not model.helps():
-        log.warning(f"speaker aligner: the phone models did not beat pocketsphinx on the validation takes (or there "
-                    f"were fewer than {MIN_VALIDATED_TAKES} takes to check it on), so the utterances keep "
-                    f"pocketsphinx's alignment; more takes with known word timing would help")
+        log.warning("speaker aligner: the phone models did not beat pocketsphinx on the validation takes, so the "
+                    "utterances keep pocketsphinx's alignment; more takes with known word timing would help")
 
 
 def _within(alignment, start_s, end_s):
