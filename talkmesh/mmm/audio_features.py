@@ -4,7 +4,7 @@ The phones say which sound is made; the audio says how loud, how long and how op
 utterance. The phone-window model (`talkmesh.mmm.phone_window`) may read both: each frame's features are then its
 phones in a window and these energies at a few times around it.
 
-- **Track**: ``BANDS`` log mel energies of 25 ms Hann windows every 10 ms (60-7600 Hz), from the audio at 16 kHz.
+- **Track**: `talkmesh.io.audio.BANDS` log mel energies of 25 ms Hann windows every 10 ms (60-7600 Hz), from the audio at 16 kHz.
 - **Per frame**: the track averaged over the frame's own span, ``1 / fps`` about its centre ``(t + 0.5) / fps``.
 - **Per take**: each band brought to mean 0 and spread 1 over the take (a recording's level and microphone, as a
   cepstral mean normalization takes them away), so a new utterance reads like the corpus's takes.
@@ -17,7 +17,7 @@ synthesized inner-lip gap against the landmark detector on his video correlates 
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.io.audio import BANDS, TRACK_RATE, log_mel_track, read_audio
+from talkmesh.io.audio import TRACK_RATE, log_mel_track, read_audio
 from talkmesh.mmm.phones import take_spans
 
 SAMPLE_RATE = 16000
@@ -71,7 +71,7 @@ def speech_features(audio_path, frame_count, fps, clip_starts=None):
 
     Returns
     -------
-    (frame_count, BANDS) float64
+    (frame_count, talkmesh.io.audio.BANDS) float64
     """
     samples, rate = read_audio(audio_path, sample_rate=SAMPLE_RATE)
     return per_take_normalized(frame_features(log_mel_track(samples, rate), frame_count, fps), clip_starts)
