@@ -39,19 +39,21 @@ states of 3 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 
 90.1 %; phones without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %.
 Of the boundaries it moves by 40-100 ms, 76 % end within 40 ms (41 % were).
 """
+import bisect
 import dataclasses
+import functools
 
 import numpy as np
 from scipy.fft import dct
 
 from talkmesh.core.errors import InputError
 from talkmesh.core.progress import log
-from talkmesh.io.audio import log_mel_track, read_audio
+from talkmesh.io.audio import TRACK_RATE, log_mel_track, read_audio
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.textgrid import Alignment, Segment
 
-FRAMES_PER_S = 100
-"""Feature rows per second."""
+FRAMES_PER_S = TRACK_RATE
+"""Feature rows per second: the log mel track's."""
 
 CEPSTRA = 13
 """Cepstra per row, energy (c0) included."""
@@ -162,15 +164,18 @@ class SpeakerModel:
         -------
         (STATES * len(unit_names),) int64
         """
-        index = {name: row for row, name in enumerate(self.names)}
         rows = []
         for name in unit_names:
             for state in range(STATES):
                 for candidate in (name, _phone_of(name), SPEECH):
-                    if f"{candidate}/{state}" in index:
-                        rows.append(index[f"{candidate}/{state}"])
+                    if f"{candidate}/{state}" in self._row_of:
+                        rows.append(self._row_of[f"{candidate}/{state}"])
                         break
         return np.array(rows, np.int64)
+
+    @functools.cached_property
+    def _row_of(self):
+        return {name: row for row, name in enumerate(self.names)}
 
     def log_likelihoods(self, features, rows):
         """(T, len(rows)) float64: log density of each feature row under each of the given states."""
@@ -212,6 +217,7 @@ def alignment_units(alignment, frame_count):
         Covering rows ``0 .. frame_count`` without gaps; each phone names the word whose span holds its middle.
     """
     units, position = [], 0
+    word_starts = [segment.start_s for segment in alignment.words]
     for phone in alignment.phones:
         start = min(_row(phone.start_s), frame_count)
         stop = min(max(_row(phone.end_s), start), frame_count)
@@ -220,8 +226,9 @@ def alignment_units(alignment, frame_count):
         if start > position:
             units.append(Unit(SILENCE, -1, position, start))
         middle = 0.5 * (phone.start_s + phone.end_s)
-        word = next((index for index, segment in enumerate(alignment.words)
-                     if segment.start_s <= middle <= segment.end_s), -1)
+        word = bisect.bisect_right(word_starts, middle) - 1  # the last word starting before the middle, if it holds it
+        if word < 0 or middle > alignment.words[word].end_s:
+            word = -1
         units.append(Unit(phone.label, word, max(start, position), stop))
         position = stop
     if position < frame_count:
@@ -248,10 +255,12 @@ def known_units(alignment, known, frame_count):
     """
     if [word.label for word in alignment.words] != [word.label for word in known.words]:
         return None
-    aligned = alignment_units(alignment, frame_count)
+    phones_of = {}
+    for unit in alignment_units(alignment, frame_count):
+        phones_of.setdefault(unit.word, []).append(unit)
     units, position = [], 0
     for index, word in enumerate(known.words):
-        phones = [unit for unit in aligned if unit.word == index]
+        phones = phones_of.get(index, [])
         start, stop = min(_row(word.start_s), frame_count), min(_row(word.end_s), frame_count)
         if not phones or stop - start < len(phones) or start < position:
             return None
@@ -309,14 +318,13 @@ def realign(model, features, alignment):
     units = alignment_units(alignment, len(features))
     new_units = []
     for piece in _pieces(units):
-        path = _piece_path(model, features, piece)
+        path = _span_path(model, features, piece[0].start, piece[-1].stop, unit_names(piece))
         new_units += _units_of_path(piece, path) if path is not None else piece
     phones = [Segment(unit.start / FRAMES_PER_S, unit.stop / FRAMES_PER_S, unit.phone)
               for unit in new_units if unit.phone != SILENCE]
-    words = []
-    for index, word in enumerate(alignment.words):
-        own = [unit for unit in new_units if unit.word == index]
-        words.append(Segment(own[0].start / FRAMES_PER_S, own[-1].stop / FRAMES_PER_S, word.label) if own else word)
+    spans = _word_spans(new_units)
+    words = [Segment(spans[index][0] / FRAMES_PER_S, spans[index][1] / FRAMES_PER_S, word.label)
+             if index in spans else word for index, word in enumerate(alignment.words)]
     return Alignment(words=_ending_by(words, alignment.duration_s), phones=_ending_by(phones, alignment.duration_s),
                      duration_s=alignment.duration_s)
 
@@ -352,6 +360,15 @@ def _row(seconds):
     return int(round(seconds * FRAMES_PER_S))
 
 
+def _word_spans(units):
+    """{word index: (first row, row past the end)} of the units' words."""
+    spans = {}
+    for unit in units:
+        if unit.word >= 0:
+            spans[unit.word] = (spans.get(unit.word, (unit.start,))[0], unit.stop)
+    return spans
+
+
 def _ending_by(segments, end_s):
     return [dataclasses.replace(segment, end_s=min(segment.end_s, end_s)) for segment in segments]
 
@@ -360,12 +377,17 @@ def _phone_of(name):
     return name.split("-", 1)[1].split("+", 1)[0] if "-" in name else name
 
 
+def _component_log_densities(features, weights, means, variances):
+    """(T, m) log of each weighted diagonal Gaussian's density at each row. features (T, d); weights (m,); means,
+    variances (m, d)."""
+    squared = (((features[:, None, :] - means[None]) ** 2) / variances[None]).sum(axis=2)
+    return np.log(weights)[None] - 0.5 * (squared + np.log(2 * np.pi * variances).sum(axis=1)[None])
+
+
 def _mixture_log_density(features, weights, means, variances):
     """(T,) log density of rows under a diagonal Gaussian mixture; components of weight 0 are left out."""
     used = weights > 0
-    weights, means, variances = weights[used], means[used], variances[used]
-    squared = (((features[:, None, :] - means[None]) ** 2) / variances[None]).sum(axis=2)
-    log_components = np.log(weights)[None] - 0.5 * (squared + np.log(2 * np.pi * variances).sum(axis=1)[None])
+    log_components = _component_log_densities(features, weights[used], means[used], variances[used])
     peak = log_components.max(axis=1)
     return peak + np.log(np.exp(log_components - peak[:, None]).sum(axis=1))
 
@@ -386,8 +408,7 @@ def _fit_mixture(frames, components, variance_floor):
         variances = np.vstack([np.delete(variances, split, axis=0), variances[split], variances[split]])
         weights = np.concatenate([np.delete(weights, split), weights[split] / 2, weights[split] / 2])
         for _ in range(_GMM_ROUNDS):
-            squared = (((frames[:, None, :] - means[None]) ** 2) / variances[None]).sum(axis=2)
-            log_components = np.log(weights)[None] - 0.5 * (squared + np.log(variances).sum(axis=1)[None])
+            log_components = _component_log_densities(frames, weights, means, variances)
             responsibility = np.exp(log_components - log_components.max(axis=1, keepdims=True))
             responsibility /= responsibility.sum(axis=1, keepdims=True)
             counts = responsibility.sum(axis=0) + 1e-6
@@ -404,8 +425,9 @@ def _estimate(takes, paths, variance):
     frames, visits = {}, {}
     for (features, units), path in zip(takes, paths):
         names = unit_names(units)
+        edges = _state_edges(path, STATES * len(units))
         for column in range(STATES * len(units)):
-            held = features[path == column]
+            held = features[edges[column]:edges[column + 1]]
             if not len(held):
                 continue
             name, state = names[column // STATES], column % STATES
@@ -460,11 +482,10 @@ def _viterbi(loglik, stay):
     return path
 
 
-def _piece_path(model, features, units):
-    """Viterbi path (state index per row, from the piece's first row) of units spanning contiguous rows; None
-    when the piece has fewer rows than states."""
-    start, stop = units[0].start, units[-1].stop
-    rows = model.rows(unit_names(units))
+def _span_path(model, features, start, stop, names):
+    """Viterbi path (state index per row, from ``start``) through the states of units named ``names`` over
+    feature rows ``start:stop``; None when there are fewer rows than states."""
+    rows = model.rows(names)
     if stop - start < len(rows):
         return None
     return _viterbi(model.log_likelihoods(features[start:stop], rows), model.stay[rows])
@@ -481,10 +502,8 @@ def _constrained_path(model, features, units):
             groups.append([index])
     for group in groups:
         start, stop = units[group[0]].start, units[group[-1]].stop
-        rows = model.rows([names[index] for index in group])
-        if stop - start >= len(rows):
-            local = _viterbi(model.log_likelihoods(features[start:stop], rows), model.stay[rows])
-        else:
+        local = _span_path(model, features, start, stop, [names[index] for index in group])
+        if local is None:
             local = _even_path([dataclasses.replace(units[index], start=units[index].start - start,
                                                     stop=units[index].stop - start) for index in group])
         path[start:stop] = STATES * group[0] + local
@@ -510,9 +529,12 @@ def _pieces(units):
 
 def _units_of_path(units, path):
     """The units with the rows the path gives their states."""
-    start = units[0].start
-    out = []
-    for index, unit in enumerate(units):
-        held = np.flatnonzero(path // STATES == index)
-        out.append(dataclasses.replace(unit, start=start + int(held[0]), stop=start + int(held[-1]) + 1))
-    return out
+    edges = units[0].start + _state_edges(path // STATES, len(units))
+    return [dataclasses.replace(unit, start=int(edges[index]), stop=int(edges[index + 1]))
+            for index, unit in enumerate(units)]
+
+
+def _state_edges(path, states):
+    """(states + 1,) int64: where each state's rows begin on a path that never goes back (state index per row),
+    and its end."""
+    return np.searchsorted(path, np.arange(states + 1), side="left")

@@ -369,6 +369,11 @@ def align_takes(audio_path, takes, info_path, textgrid_path, labels_path):
     label_frames(corpus, fps, info["frame_count"], textgrid_path, labels_path, labels=labels, clips=names)
 
 
+def has_known_timing(take):
+    """Whether a take's transcript gives its word timing (a ``.align`` or ``.TextGrid`` file)."""
+    return Path(take.transcript or "").suffix in (".align", ".TextGrid")
+
+
 def train_speaker_aligner(audio_path, takes, info_path, textgrid_path, model_path):
     """Train the corpus speaker's phone HMMs (`talkmesh.corpus.speaker_align`) on the takes with known word timing.
 
@@ -404,14 +409,13 @@ def train_speaker_aligner(audio_path, takes, info_path, textgrid_path, model_pat
     training, timings, skipped = [], [], []
     for clip in clips:
         take = by_name[clip["name"]]
-        suffix = Path(take.transcript or "").suffix
-        if suffix not in (".align", ".TextGrid"):
+        if not has_known_timing(take):
             continue
         start_s, duration_s = clip["start_frame"] / fps, clip["frame_count"] / fps
         first = round(start_s * SAMPLE_RATE)
         features = speaker_align.acoustic_features(samples[first:first + round(duration_s * SAMPLE_RATE)])
         aligned = _within(corpus, start_s, start_s + duration_s)
-        known = read_align(take.transcript) if suffix == ".align" else read_textgrid(take.transcript)
+        known = read_align(take.transcript) if take.transcript.endswith(".align") else read_textgrid(take.transcript)
         units = speaker_align.known_units(aligned, known, len(features))
         if units is None:
             skipped.append(take.name)

@@ -4,7 +4,8 @@ import glob
 from pathlib import Path
 
 from talkmesh.core.settings import meshik_settings, validate_config
-from talkmesh.corpus.takes import TRANSCRIPT_SUFFIXES, resolve_takes, take_settings, transcript_files
+from talkmesh.corpus.takes import (TRANSCRIPT_SUFFIXES, has_known_timing, resolve_takes, take_settings,
+                                  transcript_files)
 from talkmesh.stages.code import library_digest
 
 validate_config(config, Path(workflow.basedir) / "workflow" / "schemas" / "config.schema.yaml")
@@ -63,8 +64,7 @@ CORPUS_TAKES = resolve_takes(f"{DEMO}/corpus.mp4", f"{DEMO}/corpus.txt") if USIN
 CORPUS_VIDEO = CORPUS_TAKES[0].video  # the reference take: its first frame is the corpus's reference frame
 CORPUS_KNOWN_TIMING = any((take.transcript or "").endswith(".align") for take in CORPUS_TAKES)
 SPEAKER_ALIGNER = "results/corpus/speaker_aligner.npz"
-if config["align"]["corpus_speaker"] and not any(Path(take.transcript or "").suffix in (".align", ".TextGrid")
-                                                 for take in CORPUS_TAKES):
+if config["align"]["corpus_speaker"] and not any(has_known_timing(take) for take in CORPUS_TAKES):
     from talkmesh.core.errors import InputError
 
     raise InputError("config key align.corpus_speaker", "needs corpus takes with a known word timing (.align or "
