@@ -95,19 +95,24 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
     """The demo's held-out sentence stands in for a real one: it is an utterance and a drive video of one name."""
     import json
 
-    from talkmesh.stages.metrics import metrics_real_sentence, metrics_real_speaker
+    from talkmesh.stages.metrics import metrics_real_closure_thresholds, metrics_real_sentence, metrics_real_speaker
 
     run, name = tiny_run, "heldout01"
+    thresholds = metrics_real_closure_thresholds(run / "corpus/stabilized.mkv", run / "corpus/frame_phones.tsv",
+                                                 run / "corpus/head_motion.npz", tmp_path / "thresholds.json")
+    # the detector on the corpus's own frames: its /p b m/ closed, its open vowels open
+    assert thresholds["closed_frames"] >= 5 and thresholds["open_frames"] >= 5  # a 10 s corpus: 9 closed
+    assert thresholds["closed_gap_px"] < thresholds["closure_threshold_px"] < thresholds["open_gap_px"]
     paths = {"video": run / f"demo/heldout/{name}/video.mp4", "speech_weights": run / f"speech/{name}/weights.npz",
              "speech_labels": run / f"speech/{name}/frame_phones.tsv", "drive_weights": run / f"drive/{name}/weights.npz",
              "drive_track": run / f"drive/{name}/track.npz", "examples": run / "meshik/examples.npz",
              "corpus_weights": run / "corpus/weights.npz", "corpus_labels": run / "corpus/frame_phones.tsv",
              "morphable": run / "mmm/morphable.npz", "mouth": run / f"speech/{name}/mouth.mkv",
-             "parameters": run / f"speech/{name}/mmm_parameters.npz", "stabilized": run / "corpus/stabilized.mkv",
+             "stabilized": run / "corpus/stabilized.mkv",
              "baseline_mouth": run / f"speech/{name}/mouth_viseme_lookup.mkv",
-             "baseline_parameters": run / f"speech/{name}/mmm_parameters_viseme_lookup.npz",
+             "closure_thresholds": tmp_path / "thresholds.json",
              "motion": run / "corpus/head_motion.npz", "info": run / "corpus/info.json",
-             "points": run / "demo/points.json", "analysis": sorted((run / "mmm/analysis").glob("*.npz"))}
+             "points": run / "demo/points.json"}
     out = tmp_path / name / "real_metrics.json"
     out.parent.mkdir()
     figures = metrics_real_sentence(paths, 30000 / 1001, out)
@@ -120,8 +125,9 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
     assert figures["track_landmark_distance_percent_iod"] < 8
     assert figures["synthesized_mouth_psnr_db"] > 20 and figures["synthesized_lip_landmark_error_percent"] < 10
     assert figures["viseme_lookup_mouth_psnr_db"] < figures["synthesized_mouth_psnr_db"]  # the baseline, beside it
-    summary = metrics_real_speaker([out], tmp_path / "real_speaker.json")
+    summary = metrics_real_speaker([out], tmp_path / "thresholds.json", tmp_path / "real_speaker.json")
     assert summary["sentences"] == 1 and summary["per_sentence"][name] == figures
+    assert summary["detector_closure_threshold_px"] == thresholds["closure_threshold_px"]
 
 
 def test_a_real_video_is_brought_into_the_corpus_frame_as_another_take(tmp_path):
@@ -174,3 +180,41 @@ def test_closures_are_counted_over_the_sentences_and_one_without_any_does_not_co
     none = real_speaker.summarize({"c": {"frames": 75, "synthesized_closures_closed_fraction": 1.0,
                                          "synthesized_closures": 0}})
     assert none["synthesized_closures"] == 0 and "synthesized_closures_closed_fraction" not in none
+
+
+def test_a_corpus_the_detector_finds_no_face_in_cannot_give_a_closed_lip_threshold(tmp_path):
+    """Frames without a face (a grey picture) under /p b m/ and open vowels: refused, naming the video."""
+    from talkmesh.core.errors import InputError
+    from talkmesh.io.video import VideoWriter
+
+    video, labels = tmp_path / "stabilized.mkv", tmp_path / "frame_phones.tsv"
+    with VideoWriter(video, fps=25, size=(160, 120), lossless=True) as writer:
+        for _ in range(12):
+            writer.write(np.full((120, 160, 3), 128, np.uint8))
+    phones = ["SIL"] * 2 + ["B"] * 4 + ["AA"] * 4 + ["SIL"] * 2
+    labels.write_text("frame\ttime_s\tphone\n" + "".join(f"{i}\t{i / 25:.2f}\t{p}\n" for i, p in enumerate(phones)))
+    with pytest.raises(InputError, match="stabilized.mkv.*landmark detector.*no /p b m/ or no open-vowel"):
+        real_speaker.detected_closure_thresholds(video, labels, (40, 60, 120, 100))
+
+
+def test_the_synthesized_mouth_is_judged_by_the_detector_s_points_on_it_not_by_its_flow():
+    """Given points that close where the real lips close, the closure counts and the landmark distance is zero."""
+    from types import SimpleNamespace
+
+    from talkmesh.report.mouth_metrics import inner_gap_px
+
+    rng = np.random.default_rng(5)
+    frames = 20
+    real = np.tile(rng.uniform(10, 50, (48, 2)), (frames, 1, 1))
+    real[:, INNER_LIP_LOWER_MIDDLE, 1] = real[:, INNER_LIP_UPPER_MIDDLE, 1] + np.r_[np.full(8, 6.0), [1.0] * 4,
+                                                                                  np.full(8, 7.0)]
+    phones = ["AA"] * 8 + ["M"] * 4 + ["AA"] * 8
+    crops = np.full((frames, 30, 60, 3), 0.5, np.float32)
+    model = SimpleNamespace(mask=np.ones((30, 60), bool))
+    figures = real_speaker.mouth_against_video(model, (crops * 255).astype(np.uint8), real.copy(), 25.0, crops,
+                                               real, 25.0, real[0], phones,
+                                               {"closure_threshold_px": 2.0, "true_closure_threshold_px": 2.0})
+    assert figures["closures"] == 1 and figures["closures_closed_fraction"] == 1.0
+    assert figures["lip_landmark_error_percent"] == pytest.approx(0.0, abs=1e-9)
+    assert figures["mouth_opening_correlation"] == pytest.approx(1.0) and figures["lag_frames"] == 0
+    assert np.all(inner_gap_px(real)[8:12] == 1.0)

@@ -391,7 +391,7 @@ def lag_frames(opening, true_opening, max_lag=MAX_LAG_FRAMES):
 
 
 def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_points, frame_phones,
-                     closure_thresholds=None):
+                     closure_thresholds=None, points=None):
     """The measures of one synthesized mouth sequence against the truth.
 
     Parameters
@@ -399,8 +399,8 @@ def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_poi
     model : MorphableModel
     crops : (T, h, w, 3) uint8 or float
         The synthesized mouth crops (the workflow's mouth video).
-    alpha : (T, Ks) float
-        The shape coordinates they were rendered from.
+    alpha : (T, Ks) float or None
+        The shape coordinates they were rendered from (unused with ``points``).
     true_crops : (T', h, w, 3) float32
     true_points : (T', 48, 2) float
         True points in crop pixels.
@@ -410,20 +410,25 @@ def sequence_metrics(model, crops, alpha, true_crops, true_points, reference_poi
         The true phone of each frame.
     closure_thresholds : dict, optional
         `corpus_closure_thresholds` of the corpus (without: `CLOSED_GAP_FRACTION` of the mouth width, both sides).
+    points : (T, 48, 2) float, optional
+        Where the synthesized lips are, in crop pixels, measured on the crops themselves (a real speaker's: the
+        landmark detector on them, as on his video); without: `carried_lip_points` of ``alpha``.
 
     Returns
     -------
     dict
         Flat figures (see the module docstring) and ``frames``, ``closures``.
     """
-    count = min(len(crops), len(true_crops), len(alpha))
+    count = min(len(crops), len(true_crops), len(alpha if points is None else points))
     mask = model.mask
     psnr, similarity = [], []
     for index in range(count):
         image = morphable.to_float_image(crops[index])
         psnr.append(morphable.psnr_db(image, true_crops[index], mask))
         similarity.append(ssim(image, true_crops[index], mask))
-    points = carried_lip_points(model, np.asarray(alpha)[:count], reference_points)
+    if points is None:
+        points = carried_lip_points(model, np.asarray(alpha)[:count], reference_points)
+    points = np.asarray(points)[:count]
     width = mouth_width_px(reference_points)
     lips = list(LIP_POINTS)
     error = np.linalg.norm(points[:, lips] - np.asarray(true_points)[:count, lips], axis=-1)

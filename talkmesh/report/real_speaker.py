@@ -14,8 +14,13 @@ name. The independent estimate of what his lips did is a face landmark detector 
   distance (outer eye corners);
 - **synthesized mouth**: the sentence's real video brought into the corpus's stabilized frame (as the stabilize
   stage brings in another take of the corpus), cropped to the mouth box and measured
-  against the synthesized mouth with :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the detector's points
-  standing in for the true ones.
+  against the synthesized mouth with :func:`talkmesh.report.mouth_metrics.sequence_metrics`. The detector measures
+  both sides: the real video, and the synthesized mouth pasted onto the corpus head as ``face.mp4`` shows it
+  (:func:`talkmesh.mmm.paste.pasted_frames`). So lip distances, openings and closures compare one instrument's
+  readings, and the closed-lip threshold is learnt from the same detector on the corpus's own stabilized frames
+  (:func:`detected_closure_thresholds`). (The lip points carried by the MMM flow, which the demo's measures use
+  beside its true points, follow only 38 % of the detector's inner-lip gap on GRID s1's analysed corpus frames,
+  correlation 0.81: the flow does not open the inner lips as far as the picture does.)
 
 The meshes and the mouth video run at the speech frame rate, the video at its own: every signal is taken at the
 video's frame times, by linear interpolation (weights) or the nearest frame (images).
@@ -314,39 +319,111 @@ def real_video_in_crop(video_path, template, face_mask, box, video_points):
     return crops, out
 
 
+def detected_crop_points(frames, box):
+    """The detector's 48 points on frames of the corpus's stabilized frame, in mouth-crop pixels.
+
+    Parameters
+    ----------
+    frames : iterable of (H, W, 3) uint8
+        BGR frames at the analysis size (stabilized corpus frames, or ``face.mp4``'s pictures).
+    box : (4,) int
+        The mouth box ``x0, y0, x1, y1``.
+
+    Returns
+    -------
+    (T, 48, 2) float64
+        NaN on frames where no face was found.
+    """
+    from talkmesh.tracking.landmarks import detect_face_points
+
+    points = []
+    for frame in frames:
+        found = detect_face_points(frame)
+        points.append(np.full((48, 2), np.nan) if found is None else found - np.asarray(box[:2], np.float64))
+    return np.stack(points)
+
+
+def detected_closure_thresholds(stabilized_path, labels_path, box):
+    """The closed-lip threshold of the detector's inner-lip gap, learnt from the corpus's own stabilized frames.
+
+    The detector reads the core frames of the corpus's /p b m/ and open vowels
+    (:func:`talkmesh.report.mouth_metrics.closure_and_open_frames` of its alignment); the threshold is their
+    :func:`talkmesh.report.mouth_metrics.closure_threshold`. It judges both sides of a test sentence, the real
+    video and the synthesized mouth, since the detector measures both.
+
+    Parameters
+    ----------
+    stabilized_path : str or Path
+        ``results/corpus/stabilized.mkv``.
+    labels_path : str or Path
+        The corpus's frame phones.
+    box : (4,) int
+        The mouth box.
+
+    Returns
+    -------
+    dict
+        ``closure_threshold_px`` and ``true_closure_threshold_px`` (the same), ``closed_gap_px``, ``open_gap_px``,
+        ``closed_frames`` and ``open_frames`` (with a face found).
+
+    Raises
+    ------
+    InputError
+        If the detector finds no face on the corpus's /p b m/ or open-vowel frames, or they are not more open on
+        the vowels.
+    """
+    from talkmesh.io.textgrid import read_frame_labels
+    from talkmesh.io.video import VideoReader, read_frames
+    from talkmesh.report.mouth_metrics import closure_and_open_frames, closure_threshold
+
+    closed, opened = closure_and_open_frames(read_frame_labels(labels_path))
+    count = min(len(closed), VideoReader(stabilized_path).frame_count)
+    picked = np.flatnonzero((closed | opened)[:count])
+    gap = inner_gap_px(detected_crop_points(read_frames(stabilized_path, picked), box))
+    found = np.isfinite(gap)
+    closed, opened = closed[picked] & found, opened[picked] & found
+    learnt = closure_threshold(gap[closed], gap[opened], f"{stabilized_path} (the landmark detector on it)")
+    return {"closure_threshold_px": learnt["threshold_px"], "true_closure_threshold_px": learnt["threshold_px"],
+            "closed_gap_px": learnt["closed_gap_px"], "open_gap_px": learnt["open_gap_px"],
+            "closed_frames": int(closed.sum()), "open_frames": int(opened.sum())}
+
+
 def nearest_frames(count, fps, times_s):
     """(S,) int: for each time, the frame of a ``count``-frame sequence at ``fps`` nearest to it."""
     return np.clip(np.rint(np.asarray(times_s) * fps).astype(int), 0, count - 1)
 
 
-def mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points, video_fps, reference_points,
-                        phones, closure_thresholds=None):
+def mouth_against_video(model, crops, points, speech_fps, real_crops, real_points, video_fps, reference_points,
+                        phones, closure_thresholds):
     """The synthesized mouth of a test sentence against its real video, at the video's frames.
 
     Parameters
     ----------
     model : MorphableModel
     crops : (T, h, w, 3) uint8
-        The synthesized mouth at ``speech_fps``; ``alpha`` (T, Ks) its shape coordinates.
+        The synthesized mouth at ``speech_fps``; ``points`` (T, 48, 2) the detector's points on it (pasted onto
+        the corpus head), in crop pixels, NaN where no face was found.
     real_crops : (S, h, w, 3) float32
         The real video's mouth crops (:func:`real_video_in_crop`); ``real_points`` (S, 48, 2) the detector's
         points in crop pixels.
     video_fps : float
     reference_points : (48, 2) float
-        The corpus reference frame's points in crop pixels.
+        The corpus reference frame's points in crop pixels (its mouth width is the unit of lip distances).
     phones : (S,) str
         The phone at each video frame.
-    closure_thresholds : dict, optional
-        :func:`talkmesh.report.mouth_metrics.measure_closure_thresholds` of the corpus.
+    closure_thresholds : dict
+        :func:`detected_closure_thresholds` of the corpus.
 
     Returns
     -------
     dict
-        :func:`talkmesh.report.mouth_metrics.sequence_metrics` figures over the frames with a detected face.
+        :func:`talkmesh.report.mouth_metrics.sequence_metrics` figures over the frames where the detector found
+        a face on both sides.
     """
     from talkmesh.report.mouth_metrics import sequence_metrics
 
-    found = np.isfinite(real_points).all(axis=(1, 2))
     picked = nearest_frames(len(crops), speech_fps, frame_times_s(len(real_crops), video_fps))
-    return sequence_metrics(model, crops[picked][found], np.asarray(alpha)[picked][found], real_crops[found],
-                            real_points[found], reference_points, np.asarray(phones)[found], closure_thresholds)
+    points = np.asarray(points)[picked]
+    found = np.isfinite(real_points).all(axis=(1, 2)) & np.isfinite(points).all(axis=(1, 2))
+    return sequence_metrics(model, crops[picked][found], None, real_crops[found], real_points[found],
+                            reference_points, np.asarray(phones)[found], closure_thresholds, points=points[found])

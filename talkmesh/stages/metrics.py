@@ -49,11 +49,10 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     paths : mapping of str to path
         ``video`` (the sentence's real video), ``speech_weights``, ``speech_labels`` (its frame phones),
         ``drive_weights``, ``drive_track``, ``examples``, ``corpus_weights``, ``corpus_labels``, and for the
-        synthesized mouth ``morphable``, ``mouth``, ``parameters`` (and the viseme-lookup baseline's ``baseline_mouth``,
-        ``baseline_parameters``), ``stabilized``, ``motion``, ``info``,
-        ``points`` (the corpus's first-frame points), ``analysis`` (the corpus's MMM analysis chunks, for the
-        closed-lip thresholds learnt from the corpus), and with ``known_timing`` (the sentence's own word timing,
-        a ``.align`` file) its ``alignment`` (TextGrid) measured against it.
+        synthesized mouth ``morphable``, ``mouth`` (and the viseme-lookup baseline's ``baseline_mouth``),
+        ``stabilized``, ``motion``, ``info``, ``points`` (the corpus's first-frame points),
+        ``closure_thresholds`` (:func:`metrics_real_closure_thresholds`), and with ``known_timing`` (the sentence's
+        own word timing, a ``.align`` file) its ``alignment`` (TextGrid) measured against it.
     speech_fps : float
         Frame rate of the speech meshes and the synthesized mouth.
 
@@ -62,8 +61,9 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     dict
         Flat figures: speech, drive and mean-viseme lip opening against the detector's, speech against drive,
         tracking against the detector (% of the inter-ocular distance), the synthesized mouth against the real
-        one and the viseme-lookup baseline's (``synthesized_``, ``viseme_lookup_`` and the figures of :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the
-        /p b m/ closures judged by the corpus's own closed-lip thresholds), and the alignment's (``alignment_``,
+        one and the viseme-lookup baseline's (``synthesized_``, ``viseme_lookup_`` and the figures of
+        :func:`talkmesh.report.mouth_metrics.sequence_metrics`, the detector on both sides, the /p b m/ closures
+        judged by its closed-lip threshold on the corpus), and the alignment's (``alignment_``,
         :func:`talkmesh.report.corpus_metrics.utterance_alignment_metrics`).
     """
     from talkmesh.io.records import read_npz
@@ -72,7 +72,8 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     from talkmesh.mmm import morphable
     from talkmesh.report import real_speaker
     from talkmesh.report.corpus_metrics import utterance_alignment_metrics
-    from talkmesh.report.mouth_metrics import measure_closure_thresholds, to_analysis_pixels
+    from talkmesh.mmm.paste import pasted_frames
+    from talkmesh.report.mouth_metrics import to_analysis_pixels
     from talkmesh.tracking.point_sets import load_points
 
     video_fps = VideoReader(paths["video"]).fps
@@ -96,14 +97,12 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box, detected)
     phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
                                                        real_speaker.frame_times_s(len(detected), video_fps))]
-    thresholds = measure_closure_thresholds(paths["morphable"], paths["analysis"], paths["corpus_labels"],
-                                            paths["info"], paths["points"], paths["motion"])
-    for name, (mouth_path, parameters_path) in (("synthesized", (paths["mouth"], paths["parameters"])),
-                                                ("viseme_lookup", (paths["baseline_mouth"],
-                                                                   paths["baseline_parameters"]))):
+    thresholds = json.loads(Path(paths["closure_thresholds"]).read_text(encoding="utf-8"))
+    for name, mouth_path in (("synthesized", paths["mouth"]), ("viseme_lookup", paths["baseline_mouth"])):
         crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
-        alpha = model.split(read_npz(parameters_path, "synthesize this mouth again")["parameters"])[0]
-        mouth = real_speaker.mouth_against_video(model, crops, alpha, speech_fps, real_crops, real_points,
+        points = real_speaker.detected_crop_points(
+            pasted_frames(mouth_path, paths["stabilized"], paths["motion"], paths["corpus_labels"]), box)
+        mouth = real_speaker.mouth_against_video(model, crops, points, speech_fps, real_crops, real_points,
                                                  video_fps, reference - box[:2], phones, thresholds)
         figures.update({f"{name}_{key}": value for key, value in mouth.items() if key != "frames"})
     known = paths.get("known_timing")
@@ -113,12 +112,29 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     return figures
 
 
-def metrics_real_speaker(sentence_paths, out_path):
+def metrics_real_closure_thresholds(stabilized_path, labels_path, motion_path, out_path):
+    """Rule ``metrics_real_closure_thresholds``: the landmark detector's closed-lip threshold on a real speaker's
+    corpus (:func:`talkmesh.report.real_speaker.detected_closure_thresholds`), which judges his test sentences'
+    closures, real and synthesized."""
+    from talkmesh.io.records import read_npz
+    from talkmesh.report import real_speaker
+
+    box = np.asarray(read_npz(motion_path, "estimate the head motion again", keys=("mouth_box",))["mouth_box"])
+    figures = real_speaker.detected_closure_thresholds(stabilized_path, labels_path, box)
+    write_json(out_path, figures)
+    return figures
+
+
+def metrics_real_speaker(sentence_paths, closure_thresholds_path, out_path):
     """Rule ``metrics_real_speaker``: the test sentences' figures (:func:`metrics_real_sentence`) summarized by
-    :func:`talkmesh.report.real_speaker.summarize`, with each sentence's own figures under ``per_sentence``."""
+    :func:`talkmesh.report.real_speaker.summarize`, with each sentence's own figures under ``per_sentence`` and the
+    closed-lip threshold they were judged by (:func:`metrics_real_closure_thresholds`) as ``detector_*``."""
     from talkmesh.report import real_speaker
 
     per_sentence = {Path(path).parent.name: json.loads(Path(path).read_text()) for path in sentence_paths}
-    figures = real_speaker.summarize(per_sentence) | {"per_sentence": per_sentence}
+    thresholds = json.loads(Path(closure_thresholds_path).read_text(encoding="utf-8"))
+    figures = (real_speaker.summarize(per_sentence)
+               | {f"detector_{key}": value for key, value in thresholds.items() if not key.startswith("true_")}
+               | {"per_sentence": per_sentence})
     write_json(out_path, figures)
     return figures

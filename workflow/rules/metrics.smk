@@ -178,10 +178,8 @@ rule metrics_real_sentence:
         corpus_labels="results/corpus/frame_phones.tsv",
         morphable="results/mmm/morphable.npz",
         mouth="results/speech/{utt}/mouth.mkv",
-        parameters="results/speech/{utt}/mmm_parameters.npz",
         baseline_mouth="results/speech/{utt}/mouth_viseme_lookup.mkv",
-        baseline_parameters="results/speech/{utt}/mmm_parameters_viseme_lookup.npz",
-        analysis=analysis_chunk_files(),
+        closure_thresholds="results/metrics/real_closure_thresholds.json",
         stabilized="results/corpus/stabilized.mkv",
         motion="results/corpus/head_motion.npz",
         info="results/corpus/info.json",
@@ -204,10 +202,35 @@ rule metrics_real_sentence:
         "../scripts/metrics_real_sentence.py"
 
 
+rule metrics_real_closure_thresholds:
+    """The landmark detector's closed-lip threshold on a real speaker's corpus (its /p b m/ and open-vowel frames),
+    which judges the closures of his test sentences, real and synthesized."""
+    input:
+        stabilized="results/corpus/stabilized.mkv",
+        labels="results/corpus/frame_phones.tsv",
+        motion="results/corpus/head_motion.npz",
+    output:
+        "results/metrics/real_closure_thresholds.json",
+    params:
+        code=library_code("metrics_real_closure_thresholds.py"),
+    conda:
+        "../envs/talkmesh.yaml"
+    log:
+        "results/logs/metrics_real_closure_thresholds.log",
+    benchmark:
+        "results/benchmarks/metrics_real_closure_thresholds.tsv"
+    threads: 1
+    resources:
+        mem_mb=1500,
+    script:
+        "../scripts/metrics_real_closure_thresholds.py"
+
+
 rule metrics_real_speaker:
     """A real speaker's test sentences summarized: frame-weighted means and the worst sentence."""
     input:
-        expand("results/speech/{utt}/real_metrics.json", utt=REAL_TEST_SENTENCES),
+        sentences=expand("results/speech/{utt}/real_metrics.json", utt=REAL_TEST_SENTENCES),
+        closure_thresholds="results/metrics/real_closure_thresholds.json",
     output:
         "results/metrics/real_speaker.json",
     params:

@@ -3,4 +3,4 @@ from talkmesh.stages import job
 from talkmesh.stages.metrics import metrics_real_speaker
 
 with job(snakemake.log[0]):
-    metrics_real_speaker(list(snakemake.input), snakemake.output[0])
+    metrics_real_speaker(list(snakemake.input.sentences), snakemake.input.closure_thresholds, snakemake.output[0])
