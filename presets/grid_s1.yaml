@@ -1,9 +1,11 @@
 # A real speaker: GRID speaker s1 (Cooke, Barker, Cunningham, Shao 2006, CC BY 4.0), from the shared data.
 # Run from the repository's root, with the data at ../shared/data (see its README):
 #   snakemake --configfile presets/grid_s1.yaml --cores 2
-# Training: the 50 clips at positions 0, 5, 10, ... of the 250 sorted by name (150 s, 3,750 frames), each with
-# its .align word timing (the words to align, a known alignment for results/metrics/align.json, and what his phone
-# models for aligning the test sentences are learnt from: align.corpus_speaker).
+# Training: the 100 clips at positions 0, 1, 5, 6, 10, 11, ... of the 250 sorted by name (300 s, 7,500 frames; two
+# grey from their first frame, bbizzn and sran9s, are skipped), each with its .align word timing (the words to
+# align, a known alignment for results/metrics/align.json, and what his phone models for aligning the test
+# sentences are learnt from: align.corpus_speaker). The 100 at positions 3 and 4 modulo 5 are in neither training
+# nor test: the speaker aligner's settings were chosen on them.
 # Test sentences: the 5 clips at positions 2, 52, 102, 152, 202, never in training: their audio and words as
 # utterances (the speech path; their words from their .align files, whose timing only measures the alignment),
 # their video as drive videos of the same name (tracking and MeshIK on his real face), and
@@ -14,55 +16,105 @@
 corpus:
   video:
     - ../shared/data/video/grid_s1/video/bbaf3s.mpg
+    - ../shared/data/video/grid_s1/video/bbal7s.mpg
     - ../shared/data/video/grid_s1/video/bbbm2p.mpg
+    - ../shared/data/video/grid_s1/video/bbbs5s.mpg
     - ../shared/data/video/grid_s1/video/bbir9a.mpg
+    - ../shared/data/video/grid_s1/video/bbizzn.mpg
     - ../shared/data/video/grid_s1/video/bgaa9a.mpg
+    - ../shared/data/video/grid_s1/video/bgahzn.mpg
     - ../shared/data/video/grid_s1/video/bgbh7a.mpg
+    - ../shared/data/video/grid_s1/video/bgbozp.mpg
     - ../shared/data/video/grid_s1/video/bginzn.mpg
+    - ../shared/data/video/grid_s1/video/bgit7a.mpg
     - ../shared/data/video/grid_s1/video/bgwu9a.mpg
+    - ../shared/data/video/grid_s1/video/bragzp.mpg
     - ../shared/data/video/grid_s1/video/brbm7s.mpg
+    - ../shared/data/video/grid_s1/video/brbt2p.mpg
     - ../shared/data/video/grid_s1/video/briz7s.mpg
+    - ../shared/data/video/grid_s1/video/brwa3s.mpg
     - ../shared/data/video/grid_s1/video/bwaa2p.mpg
+    - ../shared/data/video/grid_s1/video/bwag5s.mpg
     - ../shared/data/video/grid_s1/video/bwbg9s.mpg
+    - ../shared/data/video/grid_s1/video/bwbn3s.mpg
     - ../shared/data/video/grid_s1/video/bwis9s.mpg
+    - ../shared/data/video/grid_s1/video/bwwa9s.mpg
     - ../shared/data/video/grid_s1/video/lbad7s.mpg
+    - ../shared/data/video/grid_s1/video/lbak2p.mpg
     - ../shared/data/video/grid_s1/video/lbbk5s.mpg
+    - ../shared/data/video/grid_s1/video/lbbq9s.mpg
     - ../shared/data/video/grid_s1/video/lbiq2p.mpg
+    - ../shared/data/video/grid_s1/video/lbix5s.mpg
     - ../shared/data/video/grid_s1/video/lbwy7s.mpg
+    - ../shared/data/video/grid_s1/video/lgaf5s.mpg
     - ../shared/data/video/grid_s1/video/lgbf9s.mpg
+    - ../shared/data/video/grid_s1/video/lgbm3s.mpg
     - ../shared/data/video/grid_s1/video/lgir9s.mpg
+    - ../shared/data/video/grid_s1/video/lgiz3s.mpg
     - ../shared/data/video/grid_s1/video/lgwtzn.mpg
+    - ../shared/data/video/grid_s1/video/lrae5a.mpg
     - ../shared/data/video/grid_s1/video/lrbe9a.mpg
+    - ../shared/data/video/grid_s1/video/lrblzn.mpg
     - ../shared/data/video/grid_s1/video/lrik5a.mpg
+    - ../shared/data/video/grid_s1/video/lriq9a.mpg
     - ../shared/data/video/grid_s1/video/lrwszp.mpg
+    - ../shared/data/video/grid_s1/video/lrwz5a.mpg
     - ../shared/data/video/grid_s1/video/lwazzn.mpg
+    - ../shared/data/video/grid_s1/video/lwbf5a.mpg
     - ../shared/data/video/grid_s1/video/lwie7a.mpg
+    - ../shared/data/video/grid_s1/video/lwilzp.mpg
     - ../shared/data/video/grid_s1/video/lwwmzn.mpg
+    - ../shared/data/video/grid_s1/video/lwws7a.mpg
     - ../shared/data/video/grid_s1/video/pbav3s.mpg
+    - ../shared/data/video/grid_s1/video/pbbc5s.mpg
     - ../shared/data/video/grid_s1/video/pbib7s.mpg
+    - ../shared/data/video/grid_s1/video/pbii2p.mpg
     - ../shared/data/video/grid_s1/video/pbwj3s.mpg
+    - ../shared/data/video/grid_s1/video/pbwp7s.mpg
     - ../shared/data/video/grid_s1/video/pgaq7s.mpg
+    - ../shared/data/video/grid_s1/video/pgay2p.mpg
     - ../shared/data/video/grid_s1/video/pgby5s.mpg
+    - ../shared/data/video/grid_s1/video/pgid5s.mpg
     - ../shared/data/video/grid_s1/video/pgwe7s.mpg
+    - ../shared/data/video/grid_s1/video/pgwl2p.mpg
     - ../shared/data/video/grid_s1/video/praj2p.mpg
+    - ../shared/data/video/grid_s1/video/prap5s.mpg
     - ../shared/data/video/grid_s1/video/prbp9s.mpg
+    - ../shared/data/video/grid_s1/video/prbx3s.mpg
     - ../shared/data/video/grid_s1/video/priv5s.mpg
+    - ../shared/data/video/grid_s1/video/prwd5s.mpg
     - ../shared/data/video/grid_s1/video/pwad3s.mpg
+    - ../shared/data/video/grid_s1/video/pwaj7s.mpg
     - ../shared/data/video/grid_s1/video/pwbk2p.mpg
+    - ../shared/data/video/grid_s1/video/pwbq5s.mpg
     - ../shared/data/video/grid_s1/video/pwip7s.mpg
+    - ../shared/data/video/grid_s1/video/pwix2p.mpg
     - ../shared/data/video/grid_s1/video/pwwy3s.mpg
+    - ../shared/data/video/grid_s1/video/sbaa5s.mpg
     - ../shared/data/video/grid_s1/video/sbba9s.mpg
+    - ../shared/data/video/grid_s1/video/sbbh3s.mpg
     - ../shared/data/video/grid_s1/video/sbig5s.mpg
+    - ../shared/data/video/grid_s1/video/sbim9s.mpg
     - ../shared/data/video/grid_s1/video/sbwo2p.mpg
+    - ../shared/data/video/grid_s1/video/sbwu5s.mpg
     - ../shared/data/video/grid_s1/video/sgav5s.mpg
+    - ../shared/data/video/grid_s1/video/sgbc7s.mpg
     - ../shared/data/video/grid_s1/video/sgib9s.mpg
+    - ../shared/data/video/grid_s1/video/sgii3s.mpg
     - ../shared/data/video/grid_s1/video/sgwj5s.mpg
+    - ../shared/data/video/grid_s1/video/sgwp9s.mpg
     - ../shared/data/video/grid_s1/video/sran9s.mpg
+    - ../shared/data/video/grid_s1/video/srau3s.mpg
     - ../shared/data/video/grid_s1/video/srbu7s.mpg
+    - ../shared/data/video/grid_s1/video/sria7s.mpg
     - ../shared/data/video/grid_s1/video/srwb9s.mpg
+    - ../shared/data/video/grid_s1/video/srwi3s.mpg
     - ../shared/data/video/grid_s1/video/swai2p.mpg
+    - ../shared/data/video/grid_s1/video/swao5s.mpg
     - ../shared/data/video/grid_s1/video/swbo9s.mpg
+    - ../shared/data/video/grid_s1/video/swbv3s.mpg
     - ../shared/data/video/grid_s1/video/swiu5s.mpg
+    - ../shared/data/video/grid_s1/video/swwc5s.mpg
   transcript: ../shared/data/video/grid_s1/align
 
 align:

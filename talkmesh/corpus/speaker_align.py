@@ -31,13 +31,15 @@ sounds, phone by phone, and aligns his other recordings with that.
   pocketsphinx's alignment, with a warning (`SpeakerModel.helps`).
 
 Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its
-test sentences), with the model the preset trains on its 49 training takes: word boundaries within 40 ms of his
-``.align`` timing 84.3 -> 89.7 % (a sentence's first word's start 50 -> 64 %, its last word's end 79 -> 93 %,
-the boundaries between 88 -> 92 %). Per take (12 boundaries) it gains 2 or more on 32 takes and loses 2 or more
-on 14. The choices, each measured on those takes with models trained from the training takes' own files (3
-states of 3 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4
-90.1 %; phones without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %.
-Of the boundaries it moves by 40-100 ms, 76 % end within 40 ms (41 % were).
+test sentences): word boundaries within 40 ms of his ``.align`` timing, pocketsphinx 84.3 %; the model the preset
+trains on its 98 training takes (3 states of 8 Gaussians) 93.4 % (mean error 26.5 -> 14.8 ms); on 49 takes, 3
+Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %, its last word's end 79 -> 93 %, the boundaries
+between 88 -> 92 %; per take, of 12 boundaries, it gains 2 or more on 32 takes and loses 2 or more on 14). The
+choices, each measured on those takes with models trained from 49 training takes' own files (3 states of 3
+Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4 90.1 %; phones
+without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %. On 98 takes
+with 8 Gaussians: 2 states 92.1 %, contexts from 12 frames 93.2 % (with 6 Gaussians). Of the boundaries it moves by
+40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
 """
 import bisect
 import dataclasses
@@ -61,8 +63,10 @@ CEPSTRA = 13
 STATES = 3
 """Left-to-right states of every phone and of silence."""
 
-MIXTURES = 3
-"""Gaussians per state (fewer where a state has fewer than 30 frames per Gaussian)."""
+MIXTURES = 8
+"""Gaussians per state (fewer where a state has fewer than 30 frames per Gaussian). On GRID s1's 100 validation
+takes, trained on 98 takes: 3 Gaussians 90.7 %, 4 92.2 %, 6 92.4 %, 8 93.4 %, 12 93.1 %, 16 93.2 %; on 49 takes: 3
+89.7 %, 6 91.0 %, 8 90.6 %."""
 
 MIN_CONTEXT_FRAMES = 24
 """Frames a phone-in-context's state needs to have a model of its own, else it backs off to the phone."""
