@@ -83,7 +83,7 @@ def test_a_guess_30_to_70_ms_late_is_brought_back_to_the_speakers_boundaries(tra
         before.append(boundary_errors_ms(guess, truth).phones_ms)
         after.append(boundary_errors_ms(new, truth).phones_ms)
     before, after = np.concatenate(before), np.concatenate(after)
-    # measured: mean phone boundary error 42.6 ms -> 7.1 ms, 96 % within 20 ms (the largest 21 ms)
+    # measured: mean phone boundary error 42.6 ms -> 6.7 ms, all within 20 ms (the largest 18 ms)
     assert np.mean(before) > 30 and np.mean(after) < 10 and np.mean(after <= 20) >= 0.9
 
 
@@ -238,4 +238,4 @@ def test_on_his_own_takes_the_speaker_model_aligns_grid_s1_nearer_his_timing_tha
                             for features, aligned, known in measured])
     print(f"\nword boundaries within 40 ms: pocketsphinx {np.mean(before <= 40):.3f}, realigned "
           f"{np.mean(after <= 40):.3f} ({len(takes)} training takes)")
-    assert np.mean(after <= 40) >= np.mean(before <= 40) + 0.03  # measured: 0.883 -> 0.929
+    assert np.mean(after <= 40) >= np.mean(before <= 40) + 0.03  # measured: 0.883 -> 0.933

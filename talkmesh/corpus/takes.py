@@ -58,7 +58,7 @@ VALIDATION_EVERY = 5
 MIN_VALIDATED_TAKES = 10
 """Fewer takes with known word timing than this cannot check the speaker aligner; it is then not used. (On GRID
 s1, trained on 20 takes it aligned his other takes worse than pocketsphinx, 76.8 against 84.3 % of word boundaries
-within 40 ms; on 30, 85.7 %; on 50, 91.4 %.)"""
+within 40 ms; on 30, 85.7 %; on 50, 91.4 %; with 3 Gaussians a state, as the aligner had then.)"""
 
 
 @dataclasses.dataclass(frozen=True)
