@@ -95,7 +95,7 @@ def test_a_test_sentence_is_measured_from_the_workflow_s_files_against_its_video
     """The demo's held-out sentence stands in for a real one: it is an utterance and a drive video of one name."""
     import json
 
-    from talkmesh.stages.metrics import metrics_real_closure_thresholds, metrics_real_sentence, metrics_real_speaker
+    from talkmesh.stages.real_speaker import metrics_real_closure_thresholds, metrics_real_sentence, metrics_real_speaker
 
     run, name = tiny_run, "heldout01"
     thresholds = metrics_real_closure_thresholds(run / "corpus/stabilized.mkv", run / "corpus/frame_phones.tsv",

@@ -1,6 +1,6 @@
 """Snakemake adapter for the metrics_real_closure_thresholds rule."""
 from talkmesh.stages import job
-from talkmesh.stages.metrics import metrics_real_closure_thresholds
+from talkmesh.stages.real_speaker import metrics_real_closure_thresholds
 
 with job(snakemake.log[0]):
     metrics_real_closure_thresholds(snakemake.input.stabilized, snakemake.input.labels, snakemake.input.motion,
