@@ -38,8 +38,8 @@ between 88 -> 92 %; per take, of 12 boundaries, it gains 2 or more on 32 takes a
 choices, each measured on those takes with models trained from 49 training takes' own files (3 states of 3
 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4 90.1 %; phones
 without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %. On 98 takes
-with 8 Gaussians: 2 states 92.1 %, contexts from 12 frames 93.2 % (with 6 Gaussians). Of the boundaries it moves by
-40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
+with 8 Gaussians: 2 states 92.1 %; contexts from 12 frames 93.2 %, from 48 91.8 %; 8 rounds 93.4 %; 20 cepstra
+93.1 %. Of the boundaries it moves by 40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
 """
 import bisect
 import dataclasses
