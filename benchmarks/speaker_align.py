@@ -35,24 +35,21 @@ def boundary_kinds(estimated, truth):
     Parameters
     ----------
     estimated, truth : talkmesh.io.textgrid.Alignment
-        Their words (an Alignment lists no silence) are matched in order; a take whose word counts differ gives
-        nothing.
+        Of the same words (an Alignment lists no silence); a take whose words differ gives nothing.
 
     Returns
     -------
     dict of str to (n,) float64
-        Absolute errors (ms) under ``first_start`` (the first word's start), ``last_end`` (the last word's end)
-        and ``inner`` (every other start and end); empty arrays when the words do not match.
+        Absolute errors (ms, `talkmesh.corpus.align.boundary_errors_ms`) under ``first_start`` (the first word's
+        start), ``last_end`` (the last word's end) and ``inner`` (every other start and end); empty arrays when
+        the words differ.
     """
-    words, known = estimated.words, truth.words
-    out = {kind: [] for kind in KINDS}
-    if len(words) != len(known) or not words:
+    from talkmesh.corpus.align import boundary_errors_ms
+
+    if [word.label for word in estimated.words] != [word.label for word in truth.words] or not truth.words:
         return {kind: np.zeros(0) for kind in KINDS}
-    last = len(words) - 1
-    for index, (word, true) in enumerate(zip(words, known)):
-        out["first_start" if index == 0 else "inner"].append(abs(word.start_s - true.start_s) * 1000)
-        out["last_end" if index == last else "inner"].append(abs(word.end_s - true.end_s) * 1000)
-    return {kind: np.asarray(errors, np.float64) for kind, errors in out.items()}
+    errors = boundary_errors_ms(estimated, truth).words_ms  # start and end of each word, in order
+    return {"first_start": errors[:1], "last_end": errors[-1:], "inner": errors[1:-1]}
 
 
 def summarize(per_take):

@@ -4,7 +4,8 @@ The phones say which sound is made; the audio says how loud, how long and how op
 utterance. The phone-window model (`talkmesh.mmm.phone_window`) may read both: each frame's features are then its
 phones in a window and these energies at a few times around it.
 
-- **Track**: `talkmesh.io.audio.BANDS` log mel energies of 25 ms Hann windows every 10 ms (60-7600 Hz), from the audio at 16 kHz.
+- **Track**: `talkmesh.io.audio.BANDS` log mel energies of 25 ms Hann windows every 10 ms (60-7600 Hz), from the
+  audio at 16 kHz.
 - **Per frame**: the track averaged over the frame's own span, ``1 / fps`` about its centre ``(t + 0.5) / fps``.
 - **Per take**: each band brought to mean 0 and spread 1 over the take (a recording's level and microphone, as a
   cepstral mean normalization takes them away), so a new utterance reads like the corpus's takes.

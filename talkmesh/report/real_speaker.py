@@ -34,22 +34,28 @@ from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px
 MOVING_WEIGHT_STD = 1e-3  # an example whose weight varies less than this over a sentence is left out of the mean
 
 
-def video_landmarks(video_path):
-    """The detector's 48 points on every frame of a video.
+def frame_landmarks(frames):
+    """The detector's 48 points on each of some BGR frames ((H, W, 3) uint8).
 
     Returns
     -------
     (T, 48, 2) float64
-        Pixels of the video, pixel centres at integers; NaN on frames where no face was found.
+        Pixels of the frames, pixel centres at integers; NaN on frames where no face was found.
     """
-    from talkmesh.io.video import VideoReader
     from talkmesh.tracking.landmarks import detect_face_points
 
     points = []
-    for _, _, frame in VideoReader(video_path):
+    for frame in frames:
         found = detect_face_points(frame)
         points.append(np.full((48, 2), np.nan) if found is None else found)
     return np.stack(points)
+
+
+def video_landmarks(video_path):
+    """The detector's 48 points on every frame of a video: (T, 48, 2) float64, as :func:`frame_landmarks`."""
+    from talkmesh.io.video import VideoReader
+
+    return frame_landmarks(frame for _, _, frame in VideoReader(video_path))
 
 
 def at_times(values, fps, times_s):
@@ -334,13 +340,7 @@ def detected_crop_points(frames, box):
     (T, 48, 2) float64
         NaN on frames where no face was found.
     """
-    from talkmesh.tracking.landmarks import detect_face_points
-
-    points = []
-    for frame in frames:
-        found = detect_face_points(frame)
-        points.append(np.full((48, 2), np.nan) if found is None else found - np.asarray(box[:2], np.float64))
-    return np.stack(points)
+    return frame_landmarks(frames) - np.asarray(box[:2], np.float64)
 
 
 def detected_closure_thresholds(stabilized_path, labels_path, box):
@@ -363,8 +363,9 @@ def detected_closure_thresholds(stabilized_path, labels_path, box):
     Returns
     -------
     dict
-        ``closure_threshold_px`` and ``true_closure_threshold_px`` (the same), ``closed_gap_px``, ``open_gap_px``,
-        ``closed_frames`` and ``open_frames`` (with a face found).
+        ``closure_threshold_px`` (which judges the true side too, as
+        :func:`talkmesh.report.mouth_metrics.sequence_metrics` does without ``true_closure_threshold_px``),
+        ``closed_gap_px``, ``open_gap_px``, ``closed_frames`` and ``open_frames`` (with a face found).
 
     Raises
     ------
@@ -383,8 +384,8 @@ def detected_closure_thresholds(stabilized_path, labels_path, box):
     found = np.isfinite(gap)
     closed, opened = closed[picked] & found, opened[picked] & found
     learnt = closure_threshold(gap[closed], gap[opened], f"{stabilized_path} (the landmark detector on it)")
-    return {"closure_threshold_px": learnt["threshold_px"], "true_closure_threshold_px": learnt["threshold_px"],
-            "closed_gap_px": learnt["closed_gap_px"], "open_gap_px": learnt["open_gap_px"],
+    return {"closure_threshold_px": learnt["threshold_px"], "closed_gap_px": learnt["closed_gap_px"],
+            "open_gap_px": learnt["open_gap_px"],
             "closed_frames": int(closed.sum()), "open_frames": int(opened.sum())}
 
 

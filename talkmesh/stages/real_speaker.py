@@ -39,9 +39,9 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     from talkmesh.io.textgrid import read_frame_labels
     from talkmesh.io.video import VideoReader
     from talkmesh.mmm import morphable
+    from talkmesh.mmm.paste import pasted_frames
     from talkmesh.report import real_speaker
     from talkmesh.report.corpus_metrics import utterance_alignment_metrics
-    from talkmesh.mmm.paste import pasted_frames
     from talkmesh.report.mouth_metrics import to_analysis_pixels
     from talkmesh.tracking.point_sets import load_points
 
@@ -103,7 +103,7 @@ def metrics_real_speaker(sentence_paths, closure_thresholds_path, out_path):
     per_sentence = {Path(path).parent.name: json.loads(Path(path).read_text()) for path in sentence_paths}
     thresholds = json.loads(Path(closure_thresholds_path).read_text(encoding="utf-8"))
     figures = (real_speaker.summarize(per_sentence)
-               | {f"detector_{key}": value for key, value in thresholds.items() if not key.startswith("true_")}
+               | {f"detector_{key}": value for key, value in thresholds.items()}
                | {"per_sentence": per_sentence})
     write_json(out_path, figures)
     return figures
