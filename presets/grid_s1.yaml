@@ -10,7 +10,7 @@
 # utterances (the speech path; their words from their .align files, whose timing only measures the alignment),
 # their video as drive videos of the same name (tracking and MeshIK on his real face), and
 # results/metrics/real_speaker.json measures the one against the other.
-# Example meshes: the ICT Face Model's neutral and 57 expressions (MIT licence), decimated to 3,200 vertices;
+# Example meshes: the ICT Face Model's neutral and 57 expressions (MIT licence), whole (26,719 vertices);
 # its feature vertices come from its iBUG-68 list (vertex_indices.json beside the neutral).
 
 corpus:
@@ -181,7 +181,16 @@ meshes:
     - ../shared/data/meshes/ict-facekit/expressions/noseSneer_L.obj
     - ../shared/data/meshes/ict-facekit/expressions/noseSneer_R.obj
   reference: generic_neutral_mesh
-  simplify_to: 3200
+  simplify_to: null  # all 26,719 vertices: at 3,200 the lips were faceted and spiked, and MeshIK on the full mesh
+                     # takes a minute more over the whole preset
+
+meshik:
+  drive:  # his 360x288 video: firm handles, with the outer lip corners, so that the lips round and spread with his
+    # (20 of the training takes solved as drive videos, the meshes' lips against the detector's on his video: opening
+    # correlation 0.926 -> 0.940 and mouth width 0.559 -> 0.651, against the default's soft handles without corners)
+    constraint_weight: 3
+    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0,  # where the lips meet, out of sight
+                    lip_outer_right_corner: 1, lip_outer_left_corner: 1}
 
 stabilize:
   size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
+from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.report import real_speaker
 
 
@@ -70,6 +70,27 @@ def test_speech_that_opens_with_the_video_correlates_and_a_flat_baseline_does_no
     assert figures["drive_opening_correlation"] > 0.98
     assert figures["speech_vs_drive_weight_correlation"] == pytest.approx(1.0)
     assert figures["frames"] == 75
+
+
+def test_lips_that_spread_and_round_with_the_video_s_correlate_in_width_and_a_jaw_alone_does_not():
+    examples, handles = lip_examples()
+    fps = 25.0
+    spread = np.clip(np.sin(2 * np.pi * 0.9 * np.arange(75) / fps), -0.5, None)  # below 0: rounder than at rest
+    weights = np.zeros((75, 3))
+    weights[:, 2] = spread
+    width = real_speaker.mesh_mouth_width(weights, examples, handles, reference=0)
+    corners = examples[0, handles[list(MOUTH_CORNERS)]]
+    assert width[0] == pytest.approx(np.linalg.norm(corners[1, :2] - corners[0, :2]))
+    video = video_points_with_gap(np.zeros(75))
+    video[:, MOUTH_CORNERS[0], 0] = -(25 + 4 * spread)
+    video[:, MOUTH_CORNERS[1], 0] = 25 + 4 * spread
+    jaw = np.zeros((75, 3))
+    jaw[:, 1] = np.abs(spread)
+    figures = real_speaker.speech_against_video(weights, fps, np.array(["IY"] * 75), video, fps, examples, handles, 0,
+                                                np.zeros((4, 3)), np.array(["IY"] * 4), drive_weights=jaw)
+    assert figures["speech_width_correlation"] > 0.99
+    assert figures["drive_width_correlation"] == 0.0  # the jaw example does not move the corners
+    assert figures["mean_viseme_width_correlation"] == 0.0
 
 
 def test_tracking_is_measured_against_the_detector_in_interocular_percent_without_faceless_frames():

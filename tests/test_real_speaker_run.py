@@ -31,6 +31,7 @@ def grid_run(repo_root, tmp_path_factory):
         "drive": {TEST: {"video": str(grid / "video" / f"{TEST}.mpg"), "points": None}},
         "export": {"usd": False, "glb": True, "arkit_csv": False, "timeline": False, "preview": False},
         "align": {"corpus_speaker": True},  # as the preset; six takes are too few to check his phone models on
+        "meshik": preset["meshik"],  # his video's drive settings, as the preset
     }
     folder = tmp_path_factory.mktemp("grid_run")
     (folder / "config.yaml").write_text(yaml.safe_dump(config))

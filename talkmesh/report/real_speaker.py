@@ -7,7 +7,8 @@ name. The independent estimate of what his lips did is a face landmark detector 
 
 - **speech animation**: the inner-lip gap of the speech meshes (upper minus lower inner-lip middle feature vertex,
   along the mesh's y) against the detector's inner-lip gap in the video, as a correlation at lag 0 and the lag
-  (frames of the video) of the best correlation; beside it the same for the drive-path animation of the video, for
+  (frames of the video) of the best correlation, and the meshes' mouth width (outer lip corners) against the
+  detector's, for lips that round and spread with his; beside it the same for the drive-path animation of the video, for
   the mean-viseme baseline (each frame the mean corpus-animation weights of its viseme) and the speech animation's
   correlation with the drive path (lip opening, and the example weights averaged over the examples that move);
 - **tracking**: the workflow's 48 tracked points of the video against the detector's, in % of the inter-ocular
@@ -27,7 +28,7 @@ video's frame times, by linear interpolation (weights) or the nearest frame (ima
 """
 import numpy as np
 
-from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
+from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.report.metrics import mean_viseme_meshes
 from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px
 
@@ -84,8 +85,8 @@ def frame_times_s(count, fps):
     return np.arange(count) / float(fps)
 
 
-def mesh_inner_gap(weights, examples, handles, reference):
-    """The inner-lip gap of meshes blended from example weights, from the two inner-lip middle feature vertices.
+def blended_handles(weights, examples, handles, reference):
+    """The 48 feature vertices of meshes blended from example weights.
 
     Parameters
     ----------
@@ -100,21 +101,34 @@ def mesh_inner_gap(weights, examples, handles, reference):
 
     Returns
     -------
-    (T,) float64
-        Upper minus lower inner-lip middle vertex along y (mesh units; y up), so an open mouth is positive.
+    (T, 48, 3) float64
+        Mesh units, y up.
     """
     examples = np.asarray(examples, np.float64)
-    ids = np.asarray(handles)[[INNER_LIP_UPPER_MIDDLE, INNER_LIP_LOWER_MIDDLE]]
-    offsets = examples[:, ids, 1] - examples[reference, ids, 1]  # (k, 2)
-    heights = examples[reference, ids, 1] + np.asarray(weights, np.float64) @ offsets  # (T, 2)
-    return heights[:, 0] - heights[:, 1]
+    neutral = examples[reference, np.asarray(handles)]                                   # (48, 3)
+    offsets = examples[:, np.asarray(handles)] - neutral                                 # (k, 48, 3)
+    return neutral + np.tensordot(np.asarray(weights, np.float64), offsets, axes=1)
+
+
+def mesh_inner_gap(weights, examples, handles, reference):
+    """(T,) the inner-lip gap of blended meshes (:func:`blended_handles`): upper minus lower inner-lip middle
+    feature vertex along y (mesh units; y up), so an open mouth is positive."""
+    vertices = blended_handles(weights, examples, handles, reference)
+    return vertices[:, INNER_LIP_UPPER_MIDDLE, 1] - vertices[:, INNER_LIP_LOWER_MIDDLE, 1]
+
+
+def mesh_mouth_width(weights, examples, handles, reference):
+    """(T,) the mouth's width in blended meshes (:func:`blended_handles`): the outer lip corners' distance in the
+    frontal (x, y) plane, mesh units. Rounded lips (/uw/, /ow/, /w/) narrow it, spread lips (/iy/) widen it."""
+    corners = blended_handles(weights, examples, handles, reference)[:, list(MOUTH_CORNERS), :2]
+    return np.linalg.norm(corners[:, 1] - corners[:, 0], axis=-1)
 
 
 def correlation(a, b):
     """Pearson correlation of two (T,) signals over the frames where both are finite; 0 when either is constant."""
     a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
     keep = np.isfinite(a) & np.isfinite(b)
-    if keep.sum() < 3 or a[keep].std() == 0 or b[keep].std() == 0:
+    if keep.sum() < 3 or np.ptp(a[keep]) == 0 or np.ptp(b[keep]) == 0:  # ptp: a constant's std can round above 0
         return 0.0
     return float(np.corrcoef(a[keep], b[keep])[0, 1])
 
@@ -128,11 +142,18 @@ def best_lag(a, b, max_lag=MAX_LAG_FRAMES):
     return max(scores, key=lambda lag: (scores[lag], -abs(lag)))
 
 
-def opening_figures(name, opening, video_gap):
-    """``{name}_opening_correlation`` (lag 0) and ``{name}_opening_lag_frames`` of one opening signal against the
-    detector's gap, both (S,) at the video's frames."""
+def lip_figures(name, weights, examples, handles, reference, video_gap, video_width):
+    """How one animation's lips follow the detector's on the video, at the video's (S,) frames.
+
+    ``{name}_opening_correlation`` (lag 0) and ``{name}_opening_lag_frames`` of the meshes' inner-lip gap against
+    the video's ``video_gap``; ``{name}_width_correlation`` of the meshes' mouth width against ``video_width`` (lips
+    rounding and spreading with his). ``weights`` (S, k) are the animation's at the video's frames.
+    """
+    opening = mesh_inner_gap(weights, examples, handles, reference)
     return {f"{name}_opening_correlation": correlation(opening, video_gap),
-            f"{name}_opening_lag_frames": int(best_lag(opening, video_gap))}
+            f"{name}_opening_lag_frames": int(best_lag(opening, video_gap)),
+            f"{name}_width_correlation": correlation(mesh_mouth_width(weights, examples, handles, reference),
+                                                     video_width)}
 
 
 def weight_correlation(weights, other):
@@ -169,22 +190,25 @@ def speech_against_video(speech_weights, speech_fps, speech_phones, video_points
     Returns
     -------
     dict
-        Flat figures: ``speech_``, ``mean_viseme_`` and ``drive_opening_correlation`` / ``_lag_frames``,
+        Flat figures: ``speech_``, ``mean_viseme_`` and ``drive_opening_correlation`` / ``_lag_frames`` /
+        ``_width_correlation`` (:func:`lip_figures`),
         ``speech_vs_drive_opening_correlation``, ``speech_vs_drive_weight_correlation``, ``frames``.
     """
+    video_points = np.asarray(video_points, np.float64)
     video_gap = inner_gap_px(video_points)
+    video_width = np.linalg.norm(video_points[:, MOUTH_CORNERS[1]] - video_points[:, MOUTH_CORNERS[0]], axis=-1)
     times = frame_times_s(len(video_points), video_fps)
     speech = at_times(speech_weights, speech_fps, times)
     viseme = at_times(mean_viseme_meshes(corpus_weights, corpus_phones, speech_phones), speech_fps, times)
-    figures = {**opening_figures("speech", mesh_inner_gap(speech, examples, handles, reference), video_gap),
-               **opening_figures("mean_viseme", mesh_inner_gap(viseme, examples, handles, reference), video_gap)}
+    mesh = (examples, handles, reference)
+    figures = {**lip_figures("speech", speech, *mesh, video_gap, video_width),
+               **lip_figures("mean_viseme", viseme, *mesh, video_gap, video_width)}
     if drive_weights is not None:
         drive = np.asarray(drive_weights, np.float64)[:len(times)]
         count = min(len(drive), len(speech))
-        drive_gap = mesh_inner_gap(drive, examples, handles, reference)
-        figures.update(opening_figures("drive", drive_gap, video_gap[:len(drive_gap)]))
+        figures.update(lip_figures("drive", drive, *mesh, video_gap[:len(drive)], video_width[:len(drive)]))
         figures["speech_vs_drive_opening_correlation"] = correlation(
-            mesh_inner_gap(speech[:count], examples, handles, reference), drive_gap[:count])
+            mesh_inner_gap(speech[:count], *mesh), mesh_inner_gap(drive[:count], *mesh))
         figures["speech_vs_drive_weight_correlation"] = weight_correlation(speech[:count], drive[:count])
     figures["frames"] = len(times)
     return figures
