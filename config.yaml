@@ -33,7 +33,7 @@ meshik:
     {right_cheek: 0, right_jaw_upper: 0, right_jaw: 0, right_chin: 0, chin: 0, left_chin: 0, left_jaw: 0,
      left_jaw_upper: 0, left_cheek: 0, lip_inner_right_corner: 0, lip_inner_left_corner: 0}
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
-    constraint_weight: 0.3   # firm handles for well-tracked 640x480 video; noisier or smaller video wants softer (0.01)
+    constraint_weight: 0.3   # chosen on the studio's truth; on GRID s1's real 360x288 video 3 with the outer corners was better (presets/grid_s1.yaml)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
     # where the lips meet, out of sight: a video cannot place them; nor the outer corners of an open mouth, mostly
     # placed by the tracker's shape prior (studio seeds 0-5, the drive settings on each corpus's frames against its
