@@ -87,6 +87,22 @@ def test_a_guess_30_to_70_ms_late_is_brought_back_to_the_speakers_boundaries(tra
     assert np.mean(before) > 30 and np.mean(after) < 10 and np.mean(after <= 20) >= 0.9
 
 
+def test_speech_aligned_from_the_recording_s_first_row_to_its_last_still_gets_its_silences(trained):
+    model, rng = trained
+    samples, truth = made_recording(rng, ["bas", "me", "too"])  # 0.3 s of silence before and after
+
+    def stretched(segment, first, last):
+        return Segment(0.0 if first else segment.start_s, truth.duration_s if last else segment.end_s, segment.label)
+
+    # pocketsphinx's guess with no silence at either end: the first word from 0 s, the last to the end
+    guess = Alignment(words=[stretched(w, i == 0, i == len(truth.words) - 1) for i, w in enumerate(truth.words)],
+                      phones=[stretched(p, i == 0, i == len(truth.phones) - 1) for i, p in enumerate(truth.phones)],
+                      duration_s=truth.duration_s)
+    new = speaker_align.realign(model, speaker_align.acoustic_features(samples), guess)
+    assert new.words[0].start_s == pytest.approx(truth.words[0].start_s, abs=0.02)
+    assert new.words[-1].end_s == pytest.approx(truth.words[-1].end_s, abs=0.02)
+
+
 def test_training_keeps_every_word_at_its_known_time(trained):
     model, rng = trained
     samples, truth = made_recording(rng, ["bas", "me", "too"])

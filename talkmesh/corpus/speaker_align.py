@@ -322,6 +322,12 @@ def realign(model, features, alignment):
         The same words and phones at their new times (a piece with fewer rows than states keeps its times).
     """
     units = alignment_units(alignment, len(features))
+    # pocketsphinx may start the first word at the recording's first row, or end the last at its end (GRID s1's
+    # "place" put at 0 s, 0.55 s early, in noise before he speaks): his silence model may still take those rows
+    if units and units[0].phone != SILENCE:
+        units.insert(0, Unit(SILENCE, -1, 0, 0))
+    if units and units[-1].phone != SILENCE:
+        units.append(Unit(SILENCE, -1, len(features), len(features)))
     new_units = []
     for piece in _pieces(units):
         path = _span_path(model, features, piece[0].start, piece[-1].stop, unit_names(piece))
