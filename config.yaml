@@ -6,7 +6,7 @@ corpus:
   transcript: null   # its text (one sentence per line), a Praat TextGrid or a GRID .align word timing; for many takes: null (a <clip>.txt, .TextGrid or .align beside each clip), a folder or glob of them, or a .txt with one line per clip
 
 align:
-  corpus_speaker: false  # true: the utterances are spoken by the corpus's speaker; align them with HMMs of his phones, trained on the corpus takes' known word timing (.align or .TextGrid transcripts). GRID s1, 100 takes of his outside the preset: word boundaries within 40 ms 84.3 -> 93.4 %; his 5 test sentences 90 -> 92 %. Another voice aligns worse with them (the studio's: 94-100 -> 50-78 %)
+  corpus_speaker: false  # true: the utterances are spoken by the corpus's speaker; align them with HMMs of his phones, trained on the corpus takes' known word timing (.align or .TextGrid transcripts). GRID s1, 100 takes of his outside the preset: word boundaries within 40 ms 84.3 -> 93.5 %; his 5 test sentences 90 -> 92 %. Another voice aligns worse with them (the studio's: 94-100 -> 50-78 %)
 
 meshes:
   examples: null          # folder, glob or list of OBJ/PLY example meshes of one connectivity; null uses the demo rig

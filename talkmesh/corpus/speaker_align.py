@@ -32,9 +32,9 @@ sounds, phone by phone, and aligns his other recordings with that.
 
 Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its
 test sentences): word boundaries within 40 ms of his ``.align`` timing, pocketsphinx 84.3 %; the model the preset
-trains on its 98 training takes (3 states of 8 Gaussians) 93.4 % (mean error 26.5 -> 14.8 ms; first word's start
-50 -> 72 %, last word's end 79 -> 94 %, between 88.3 -> 95.5 %; gains 2 or more on 41 takes, loses 2 or more on 7;
-`benchmarks/speaker_align.py`); on 49 takes, 3 Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %,
+trains on its 98 training takes (3 states of 8 Gaussians) 93.5 % (mean error 26.5 -> 14.1 ms; first word's start
+50 -> 73 %, last word's end 79 -> 94 %, between 88.3 -> 95.5 %; gains 2 or more on 41 takes, loses 2 or more on 7;
+`benchmarks/speaker_align.py`; 93.4 %, 14.8 ms and 72 % before a recording's ends could take silence); on 49 takes, 3 Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %,
 its last word's end 79 -> 93 %, the boundaries between 88 -> 92 %; per take, of 12 boundaries, it gains 2 or more
 on 32 takes and loses 2 or more on 14). The
 choices, each measured on those takes with models trained from 49 training takes' own files (3 states of 3
