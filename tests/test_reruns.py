@@ -125,3 +125,10 @@ def test_a_library_edit_reruns_the_rules_that_import_it_and_what_follows_only(re
     planned = planned_jobs(repo_root, tiny_run.parent, snakefile=copy / "Snakefile")
     assert planned == downstream_jobs(job_graph, "paste_face,track_speech")
     assert planned["paste_face"] == planned["track_speech"] == len(HELD_OUT) and "synthesize_mouth" not in planned
+    # the speaker aligner's HMMs realign utterances; the corpus's digitizing and alignment do not run them
+    module.write_text(module.read_text().replace("EDITED = True\n", ""))
+    aligner = copy / "talkmesh/corpus/speaker_align.py"
+    aligner.write_text(aligner.read_text() + "EDITED = True\n")
+    planned = planned_jobs(repo_root, tiny_run.parent, snakefile=copy / "Snakefile")
+    assert planned["align_utterance"] == len(HELD_OUT)
+    assert "digitize" not in planned and "align_corpus" not in planned

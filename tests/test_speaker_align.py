@@ -8,7 +8,8 @@ from talkmesh.core.errors import InputError
 from talkmesh.corpus import speaker_align
 from talkmesh.corpus.align import align, boundary_errors_ms
 from talkmesh.io.audio import read_audio
-from talkmesh.corpus.takes import Take, train_speaker_aligner
+from talkmesh.corpus.takes import Take
+from talkmesh.stages.speaker_aligner import train_speaker_aligner
 from talkmesh.io.audio import write_wav
 from talkmesh.io.records import write_json, write_npz
 from talkmesh.io.textgrid import Alignment, Segment, read_align, write_textgrid

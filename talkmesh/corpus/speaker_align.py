@@ -26,8 +26,8 @@ sounds, phone by phone, and aligns his other recordings with that.
   studio's synthetic speaker with GRID s1's models: 50-78 % of word boundaries within 40 ms of the truth, against
   94-100 %), and no score here tells voices apart (mean log-likelihood per frame: his other takes -61 to -40,
   eleven other speakers -63 to -50). So the user says whose the utterances are (``align.corpus_speaker``).
-- **Checked before it is used** (`talkmesh.corpus.takes.train_speaker_aligner`): a model trained on all but every
-  5th take must align those takes nearer their known timing than pocketsphinx, else the utterances keep
+- **Checked before it is used** (`talkmesh.stages.speaker_aligner.train_speaker_aligner`): a model trained on all
+  but every 5th take must align those takes nearer their known timing than pocketsphinx, else the utterances keep
   pocketsphinx's alignment, with a warning (`SpeakerModel.helps`).
 
 Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its

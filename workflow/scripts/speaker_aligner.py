@@ -1,5 +1,5 @@
 """Snakemake adapter for the speaker_aligner rule."""
-from talkmesh.corpus.takes import train_speaker_aligner
+from talkmesh.stages.speaker_aligner import train_speaker_aligner
 from talkmesh.stages import job
 
 with job(snakemake.log[0]):
