@@ -30,18 +30,18 @@ sounds, phone by phone, and aligns his other recordings with that.
   but every 5th take must align those takes nearer their known timing than pocketsphinx, else the utterances keep
   pocketsphinx's alignment, with a warning (`SpeakerModel.helps`).
 
-Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its
-test sentences): word boundaries within 40 ms of his ``.align`` timing, pocketsphinx 84.3 %; the model the preset
-trains on its 98 training takes (3 states of 8 Gaussians) 93.5 % (mean error 26.5 -> 14.1 ms; first word's start
-50 -> 73 %, last word's end 79 -> 94 %, between 88.3 -> 95.5 %; gains 2 or more on 41 takes, loses 2 or more on 7;
-`benchmarks/speaker_align.py`; 93.4 %, 14.8 ms and 72 % before a recording's ends could take silence); on 49 takes, 3 Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %,
-its last word's end 79 -> 93 %, the boundaries between 88 -> 92 %; per take, of 12 boundaries, it gains 2 or more
-on 32 takes and loses 2 or more on 14). The
+Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its test
+sentences): word boundaries within 40 ms of his ``.align`` timing, pocketsphinx 84.3 %; the model the preset trains
+on its 98 training takes (3 states of 8 Gaussians) 93.5 % (mean error 26.5 -> 14.1 ms; first word's start 50
+-> 73 %, last word's end 79 -> 94 %, between 88.3 -> 95.5 %; gains 2 or more on 41 takes, loses 2 or more on 7;
+`benchmarks/speaker_align.py`; 93.4 %, 14.8 ms and 72 % before a recording's ends could take silence); on 49 takes,
+3 Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %, its last word's end 79 -> 93 %, the boundaries
+between 88 -> 92 %; per take, of 12 boundaries, it gains 2 or more on 32 takes and loses 2 or more on 14). The
 choices, each measured on those takes with models trained from 49 training takes' own files (3 states of 3
 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4 90.1 %; phones
-without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %. On 98 takes
-with 8 Gaussians: 2 states 92.1 %; contexts from 12 frames 93.2 %, from 48 91.8 %; 8 rounds 93.4 %; 20 cepstra
-93.1 %. Of the boundaries it moves by 40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
+without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %. On 98 takes with
+8 Gaussians: 2 states 92.1 %; contexts from 12 frames 93.2 %, from 48 91.8 %; 8 rounds 93.4 %; 20 cepstra 93.1 %. Of
+the boundaries it moves by 40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
 """
 import bisect
 import dataclasses

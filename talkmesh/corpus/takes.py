@@ -53,7 +53,6 @@ MAX_AUDIO_PAD_S = 0.2
 SAMPLE_RATE = aligner.SAMPLE_RATE
 
 
-
 @dataclasses.dataclass(frozen=True)
 class Take:
     """One clip of the corpus.
