@@ -4,6 +4,7 @@ import pytest
 
 from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
 from talkmesh.report import real_speaker
+from talkmesh.report.mouth_metrics import mouth_width_px
 
 
 def test_values_are_taken_at_other_times_by_linear_interpolation():
@@ -26,7 +27,7 @@ def lip_examples(vertex_count=60):
 def test_the_meshes_lip_gap_follows_the_opening_example():
     examples, handles = lip_examples()
     weights = np.array([[0, 0.0, 0], [0, 0.5, 0], [0, 1.0, 1.0]])
-    gap = real_speaker.mesh_inner_gap(weights, examples, handles, reference=0)
+    gap = real_speaker.handles_inner_gap(real_speaker.blended_handles(weights, examples, handles, reference=0))
     rest = examples[0, handles[INNER_LIP_UPPER_MIDDLE], 1] - examples[0, handles[INNER_LIP_LOWER_MIDDLE], 1]
     np.testing.assert_allclose(gap - rest, [0.0, 0.5, 1.0])
 
@@ -78,7 +79,7 @@ def test_lips_that_spread_and_round_with_the_video_s_correlate_in_width_and_a_ja
     spread = np.clip(np.sin(2 * np.pi * 0.9 * np.arange(75) / fps), -0.5, None)  # below 0: rounder than at rest
     weights = np.zeros((75, 3))
     weights[:, 2] = spread
-    width = real_speaker.mesh_mouth_width(weights, examples, handles, reference=0)
+    width = mouth_width_px(real_speaker.blended_handles(weights, examples, handles, reference=0))
     corners = examples[0, handles[list(MOUTH_CORNERS)]]
     assert width[0] == pytest.approx(np.linalg.norm(corners[1, :2] - corners[0, :2]))
     video = video_points_with_gap(np.zeros(75))

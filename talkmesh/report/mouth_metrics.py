@@ -197,8 +197,11 @@ def inner_gap_px(points):
 
 
 def mouth_width_px(points):
-    """Corner-to-corner width of the outer lip contour of one set of (48, 2) points."""
-    return float(np.linalg.norm(points[MOUTH_CORNERS[0]] - points[MOUTH_CORNERS[1]]))
+    """Corner-to-corner width of the outer lip contour in the frontal (x, y) plane: (..., 48, 2) image points or
+    (..., 48, 3) mesh vertices give (...) widths (a float for one set of points)."""
+    points = np.asarray(points, np.float64)
+    width = np.linalg.norm(points[..., MOUTH_CORNERS[0], :2] - points[..., MOUTH_CORNERS[1], :2], axis=-1)
+    return float(width) if width.ndim == 0 else width
 
 
 def closure_segments(frame_phones):

@@ -8,9 +8,10 @@ name. The independent estimate of what his lips did is a face landmark detector 
 - **speech animation**: the inner-lip gap of the speech meshes (upper minus lower inner-lip middle feature vertex,
   along the mesh's y) against the detector's inner-lip gap in the video, as a correlation at lag 0 and the lag
   (frames of the video) of the best correlation, and the meshes' mouth width (outer lip corners) against the
-  detector's, for lips that round and spread with his; beside it the same for the drive-path animation of the video, for
-  the mean-viseme baseline (each frame the mean corpus-animation weights of its viseme) and the speech animation's
-  correlation with the drive path (lip opening, and the example weights averaged over the examples that move);
+  detector's, for lips that round and spread with his; beside it the same for the drive-path animation of the
+  video, for the mean-viseme baseline (each frame the mean corpus-animation weights of its viseme) and the speech
+  animation's correlation with the drive path (lip opening, and the example weights averaged over the examples that
+  move);
 - **tracking**: the workflow's 48 tracked points of the video against the detector's, in % of the inter-ocular
   distance (outer eye corners);
 - **synthesized mouth**: the sentence's real video brought into the corpus's stabilized frame (as the stabilize
@@ -28,9 +29,9 @@ video's frame times, by linear interpolation (weights) or the nearest frame (ima
 """
 import numpy as np
 
-from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS
+from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
 from talkmesh.report.metrics import mean_viseme_meshes
-from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px
+from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px, mouth_width_px
 
 MOVING_WEIGHT_STD = 1e-3  # an example whose weight varies less than this over a sentence is left out of the mean
 
@@ -110,18 +111,10 @@ def blended_handles(weights, examples, handles, reference):
     return neutral + np.tensordot(np.asarray(weights, np.float64), offsets, axes=1)
 
 
-def mesh_inner_gap(weights, examples, handles, reference):
-    """(T,) the inner-lip gap of blended meshes (:func:`blended_handles`): upper minus lower inner-lip middle
-    feature vertex along y (mesh units; y up), so an open mouth is positive."""
-    vertices = blended_handles(weights, examples, handles, reference)
+def handles_inner_gap(vertices):
+    """(T,) upper minus lower inner-lip middle feature vertex along y of (T, 48, 3) feature vertices (mesh units;
+    y up), so an open mouth is positive."""
     return vertices[:, INNER_LIP_UPPER_MIDDLE, 1] - vertices[:, INNER_LIP_LOWER_MIDDLE, 1]
-
-
-def mesh_mouth_width(weights, examples, handles, reference):
-    """(T,) the mouth's width in blended meshes (:func:`blended_handles`): the outer lip corners' distance in the
-    frontal (x, y) plane, mesh units. Rounded lips (/uw/, /ow/, /w/) narrow it, spread lips (/iy/) widen it."""
-    corners = blended_handles(weights, examples, handles, reference)[:, list(MOUTH_CORNERS), :2]
-    return np.linalg.norm(corners[:, 1] - corners[:, 0], axis=-1)
 
 
 def correlation(a, b):
@@ -142,18 +135,18 @@ def best_lag(a, b, max_lag=MAX_LAG_FRAMES):
     return max(scores, key=lambda lag: (scores[lag], -abs(lag)))
 
 
-def lip_figures(name, weights, examples, handles, reference, video_gap, video_width):
+def lip_figures(name, vertices, video_gap, video_width):
     """How one animation's lips follow the detector's on the video, at the video's (S,) frames.
 
     ``{name}_opening_correlation`` (lag 0) and ``{name}_opening_lag_frames`` of the meshes' inner-lip gap against
     the video's ``video_gap``; ``{name}_width_correlation`` of the meshes' mouth width against ``video_width`` (lips
-    rounding and spreading with his). ``weights`` (S, k) are the animation's at the video's frames.
+    rounding and spreading with his). ``vertices`` (S, 48, 3) are the animation's feature vertices at the video's
+    frames (:func:`blended_handles`).
     """
-    opening = mesh_inner_gap(weights, examples, handles, reference)
+    opening = handles_inner_gap(vertices)
     return {f"{name}_opening_correlation": correlation(opening, video_gap),
             f"{name}_opening_lag_frames": int(best_lag(opening, video_gap)),
-            f"{name}_width_correlation": correlation(mesh_mouth_width(weights, examples, handles, reference),
-                                                     video_width)}
+            f"{name}_width_correlation": correlation(mouth_width_px(vertices), video_width)}
 
 
 def weight_correlation(weights, other):
@@ -194,21 +187,21 @@ def speech_against_video(speech_weights, speech_fps, speech_phones, video_points
         ``_width_correlation`` (:func:`lip_figures`),
         ``speech_vs_drive_opening_correlation``, ``speech_vs_drive_weight_correlation``, ``frames``.
     """
-    video_points = np.asarray(video_points, np.float64)
-    video_gap = inner_gap_px(video_points)
-    video_width = np.linalg.norm(video_points[:, MOUTH_CORNERS[1]] - video_points[:, MOUTH_CORNERS[0]], axis=-1)
+    video_gap, video_width = inner_gap_px(video_points), mouth_width_px(video_points)
     times = frame_times_s(len(video_points), video_fps)
     speech = at_times(speech_weights, speech_fps, times)
     viseme = at_times(mean_viseme_meshes(corpus_weights, corpus_phones, speech_phones), speech_fps, times)
-    mesh = (examples, handles, reference)
-    figures = {**lip_figures("speech", speech, *mesh, video_gap, video_width),
-               **lip_figures("mean_viseme", viseme, *mesh, video_gap, video_width)}
+    speech_vertices = blended_handles(speech, examples, handles, reference)
+    figures = {**lip_figures("speech", speech_vertices, video_gap, video_width),
+               **lip_figures("mean_viseme", blended_handles(viseme, examples, handles, reference), video_gap,
+                             video_width)}
     if drive_weights is not None:
         drive = np.asarray(drive_weights, np.float64)[:len(times)]
+        drive_vertices = blended_handles(drive, examples, handles, reference)
         count = min(len(drive), len(speech))
-        figures.update(lip_figures("drive", drive, *mesh, video_gap[:len(drive)], video_width[:len(drive)]))
-        figures["speech_vs_drive_opening_correlation"] = correlation(
-            mesh_inner_gap(speech[:count], *mesh), mesh_inner_gap(drive[:count], *mesh))
+        figures.update(lip_figures("drive", drive_vertices, video_gap[:len(drive)], video_width[:len(drive)]))
+        figures["speech_vs_drive_opening_correlation"] = correlation(handles_inner_gap(speech_vertices[:count]),
+                                                                     handles_inner_gap(drive_vertices[:count]))
         figures["speech_vs_drive_weight_correlation"] = weight_correlation(speech[:count], drive[:count])
     figures["frames"] = len(times)
     return figures
