@@ -67,7 +67,7 @@ mmm:
     order: 2                        # smoothness operator: 1 (first difference) or 2 (second)
     core_fraction: 0.34             # phone targets from the central part of each phone segment (1: all its frames)
     prior_frames: 5                 # a rarely seen phone leans on its class, as if the class gave it this many frames
-    closure_weight: 6               # weight of /p b m/ frames' targets, so short closures close (1: like any phone)
+    closure_weight: 6               # weight of /p b m/ frames' targets, so short closures close (1: like any phone); the phone window and dominance models hold the corpus's closed lips there instead (talkmesh/mmm/closures.py)
     per_dimension_smoothness: true  # one smoothness weight per MMM dimension (false: one for all, as in the paper)
     train_variances: true           # train the phone variances along with the smoothness
     hold_closure_variances: true    # the /p b m/ variances may tighten in training, not loosen (studio seeds 1-5 at 45 s, seeds 1-3 at 90 s and the demo, their own test sentences' closures: 87 of 97 closed with them free and weight 3, 96 held and weight 6; test NRMSE the same within 0.003)

@@ -5,6 +5,8 @@ convention does: "right" means the subject's right, which appears on the left of
 """
 import math
 
+import numpy as np
+
 from talkmesh.core.errors import InputError
 
 FEATURE_NAMES = (
@@ -46,6 +48,13 @@ INNER_LIP_UPPER_MIDDLE = FEATURE_INDEX["lip_inner_upper_middle"]
 INNER_LIP_LOWER_MIDDLE = FEATURE_INDEX["lip_inner_lower_middle"]
 MOUTH_CORNERS = (FEATURE_INDEX["lip_outer_right_corner"], FEATURE_INDEX["lip_outer_left_corner"])
 EYE_OUTER_CORNERS = (FEATURE_INDEX["right_eye_outer"], FEATURE_INDEX["left_eye_outer"])
+
+
+def inner_gap_px(points):
+    """(T,) the mouth opening of (T, 48, 2) image points: lower minus upper inner-lip middle point, vertically, in
+    pixels."""
+    points = np.asarray(points)
+    return points[:, INNER_LIP_LOWER_MIDDLE, 1] - points[:, INNER_LIP_UPPER_MIDDLE, 1]
 
 
 def feature_region(index):

@@ -6,12 +6,13 @@ import logging
 import numpy as np
 
 from talkmesh.core.errors import InputError
+from talkmesh.core.features import inner_gap_px
 from talkmesh.core.settings import TrajectorySettings
 from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.io.textgrid import read_frame_rate
-from talkmesh.mmm import analysis, audio_features, dominance, morphable, phone_window, phones, trajectory, warp
+from talkmesh.mmm import analysis, audio_features, closures, dominance, morphable, phone_window, phones, trajectory, warp
 
 log = logging.getLogger("talkmesh")
 
@@ -44,7 +45,7 @@ def read_analysis(chunk_paths):
     return parameters, psnr
 
 
-def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None):
+def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None, track_path=None):
     """Phoneme models from the training sentences, trained on the tuning ones; measured on the test ones.
 
     Parameters
@@ -62,6 +63,9 @@ def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None)
         frame the phone window reads the audio's energies (null: the phones alone).
     audio_path : str or Path, optional
         The corpus audio (``results/corpus/audio.wav``), for a phone window that reads it.
+    track_path : str or Path, optional
+        The corpus's tracked points (``results/corpus/track.npz``): their inner-lip gap finds the closed-lip target
+        a phone window or dominance model holds at an utterance's /p b m/ (`talkmesh.mmm.closures`).
 
     Returns
     -------
@@ -73,8 +77,12 @@ def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None)
     parameters, psnr = read_analysis(analysis_paths)
     masks, _ = phones.corpus_split(labels, starts)
     fps = read_frame_rate(labels_path)
+    gap = None
+    if track_path is not None:
+        gap = inner_gap_px(read_npz(track_path, "track the corpus again", keys=("points",))["points"])
     arrays, figures = train_speech_model(parameters, labels, settings, clip_starts=starts, fps=fps,
-                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts))
+                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts),
+                                         gap=gap)
     write_npz(out_path, arrays)
     return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
@@ -149,7 +157,7 @@ def train_trajectories(parameters, labels, settings=None, shared_scale=False, cl
 
 
 def train_speech_model(parameters, labels, settings=None, shared_scale=False, clip_starts=None, fps=None,
-                       projection=None, audio=None):
+                       projection=None, audio=None, gap=None):
     """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and the other
     models ``settings.model`` asks for (`talkmesh.mmm.phone_window.candidates`): the phone window, fitted on the same
     training sentences (its ridge chosen on the tuning ones, `talkmesh.mmm.phone_window`), and the dominance model
@@ -179,6 +187,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         What the errors are measured on (`talkmesh.mmm.phone_window.fit_phone_window`).
     audio : (T, b) float, optional
         The corpus frames' audio features (:func:`corpus_audio_features`): the phone window reads them too.
+    gap : (T,) float, optional
+        The corpus frames' tracked inner-lip gap: with it the file also holds the closed-lip target
+        (`talkmesh.mmm.closures`) as ``closure_target`` (d,) and ``closure_lead_s`` (one corpus frame).
 
     Returns
     -------
@@ -228,6 +239,12 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
              + f" on the corpus's test sentences; {chosen} kept")
     if chosen != "phonemes":
         arrays |= models[chosen].to_arrays() | {"model": np.array(chosen)}
+    if gap is not None:
+        target, offsets = closures.closed_lips(parameters, labels, sets["train"], gap)
+        if target is not None:
+            arrays |= {"closure_target": target, "closure_lead_s": np.float64(1.0 / fps)}
+            figures |= {"closure_segments": len(offsets),
+                        "closure_before_segment_fraction": float(np.mean(offsets < 0))}
     return arrays, figures | {f"test_error_{name}": error for name, error in errors.items()} \
         | {f"{name}_chosen": float(chosen == name) for name in models if name != "phonemes"}
 
@@ -278,8 +295,9 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     Parameters
     ----------
     method : {"trajectory", "viseme_lookup"}
-        The trained speech model (the file's ``model``: phoneme trajectories or phone window), or the baseline:
-        each phone's nearest prototype, held (no trajectory).
+        The trained speech model (the file's ``model``: phoneme trajectories, phone window or dominance; the last two
+        with the corpus's closed lips held at each /p b m/, `talkmesh.mmm.closures`), or the baseline: each phone's
+        nearest prototype, held (no trajectory).
     parameters_path : str or Path, optional
         Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
     audio_path : str or Path, optional
@@ -303,6 +321,9 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
         speech_model = phone_window.read_speech_model(arrays, phonemes_path)
         parameters = speech_model.predict(labels, fps, audio_features.for_model(speech_model, audio_path, len(labels),
                                                                                 fps, phonemes_path))
+        if "closure_target" in arrays and str(arrays["model"]) != "phonemes":  # a regression: closures held
+            parameters = closures.hold_closures(parameters, labels, fps, arrays["closure_target"],
+                                                float(arrays["closure_lead_s"]))
     else:
         phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
         parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)

@@ -27,7 +27,8 @@ import cv2
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.core.features import INNER_LIP, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, OUTER_LIP
+from talkmesh.core.features import (
+    INNER_LIP, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE, MOUTH_CORNERS, OUTER_LIP, inner_gap_px)
 from talkmesh.corpus import face_regions, stabilize
 from talkmesh.corpus import homography as homography_fit
 from talkmesh.io.video import VideoReader
@@ -188,12 +189,6 @@ def ssim(image, truth, mask):
     var_a, var_b, cov = blur(a * a) - mu_a ** 2, blur(b * b) - mu_b ** 2, blur(a * b) - mu_a * mu_b
     value = ((2 * mu_a * mu_b + c1) * (2 * cov + c2)) / ((mu_a ** 2 + mu_b ** 2 + c1) * (var_a + var_b + c2))
     return float(value[np.asarray(mask, bool)].mean())
-
-
-def inner_gap_px(points):
-    """(T,) the mouth opening: lower minus upper inner-lip middle point, vertically, in pixels."""
-    points = np.asarray(points)
-    return points[:, INNER_LIP_LOWER_MIDDLE, 1] - points[:, INNER_LIP_UPPER_MIDDLE, 1]
 
 
 def mouth_width_px(points):

@@ -57,6 +57,7 @@ rule mmm_train:
         analysis=analysis_chunk_files(),
         labels="results/corpus/frame_phones.tsv",
         audio="results/corpus/audio.wav",
+        track="results/corpus/track.npz",  # where the corpus's lips close (talkmesh/mmm/closures.py)
     output:
         model="results/mmm/model.npz",
         metrics="results/metrics/mmm.json",

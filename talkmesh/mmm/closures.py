@@ -1,0 +1,90 @@
+"""Lips that close for /p b m/: a closed-lip target learnt from the corpus, held where an utterance's closures are.
+
+A regression from phones to the mouth (the phone window, the dominance model) gives each frame what the corpus did
+there on average. A /p b m/ closure lasts two or three frames, and where in its aligned segment the lips meet varies
+by a frame from one closure to the next, so that average is half closed. On GRID speaker s1's 20 validation takes
+(positions 3 modulo 10 of his 250, in neither training nor test), the phone window's synthesized mouth closed at
+16 of the 25 closures his lips made (the landmark detector on both, the corpus's closed-lip threshold); its
+synthesized gaps at a closure were 3.2-4.8 px where his were 1.7-3.3. The paper's phoneme trajectories weight those
+frames' targets instead (``closure_weight``, `talkmesh.mmm.trajectory`); this module is the regressions' way.
+
+- **Target** (:func:`closed_lips`): in each training sentence's /p b m/ segment, widened by a frame either side, the
+  frame whose tracked inner lips are closest together (the corpus's own track, the workflow's instrument); the mean
+  of those frames' parameters. On GRID s1's 75 training segments that frame is the segment's first (26) or the one
+  before it (35): the lips meet before the sound the aligner hears, and only in 15 later.
+- **Hold** (:func:`hold_closures`): in an utterance, the frames from one corpus frame before each /p b m/ segment's
+  first frame to that frame take the target; the frame either side of those takes half of it.
+
+On those validation takes the hold closes 25 of his 25 closures, the opening correlation 0.775 -> 0.779.
+"""
+import numpy as np
+
+from talkmesh.mmm.phones import normalized, phone_class, segments
+
+
+def bilabial_segments(labels):
+    """Half-open frame ranges ``(start, stop)`` of the /p b m/ segments of a per-frame phone sequence (T,) str."""
+    return [(start, stop) for label, start, stop in segments([normalized(label) for label in labels])
+            if phone_class(label) == "bilabial"]
+
+
+def closed_lips(parameters, labels, spans, gap):
+    """The closed-lip target of a corpus: the mean parameters of each training /p b m/ segment's most closed frame.
+
+    Parameters
+    ----------
+    parameters : (T, d) float
+        The corpus frames' parameters (MMM ``[alpha, beta]``).
+    labels : (T,) str
+        The frame phones.
+    spans : list of (start, stop)
+        The training sentences.
+    gap : (T,) float
+        Each corpus frame's inner-lip gap (tracked points, :func:`talkmesh.core.features.inner_gap_px`).
+
+    Returns
+    -------
+    target : (d,) float64 or None
+        None when no training sentence has a /p b m/.
+    offsets : (n,) int64
+        For each segment, its most closed frame's offset from the segment's first frame.
+    """
+    parameters, gap = np.asarray(parameters, np.float64), np.asarray(gap, np.float64)
+    if len(gap) != len(parameters):
+        raise ValueError(f"{len(gap)} inner-lip gaps for {len(parameters)} corpus frames")
+    picked, offsets = [], []
+    for a, b in spans:
+        for start, stop in bilabial_segments(labels[a:b]):
+            lo, hi = a + max(start - 1, 0), a + min(stop + 1, b - a)
+            if not np.isfinite(gap[lo:hi]).any():
+                continue
+            frame = lo + int(np.nanargmin(gap[lo:hi]))
+            picked.append(frame)
+            offsets.append(frame - a - start)
+    if not picked:
+        return None, np.zeros(0, np.int64)
+    return parameters[picked].mean(axis=0), np.asarray(offsets, np.int64)
+
+
+def hold_weights(labels, fps, lead_s):
+    """(T,) float64 in [0, 1]: how much of the closed-lip target each frame of an utterance takes.
+
+    1 from ``lead_s`` before each /p b m/ segment's first frame to that frame, 0.5 on the frame either side of
+    those, 0 elsewhere; ``labels`` (T,) str at ``fps`` frames per second.
+    """
+    weights = np.zeros(len(labels))
+    for start, _ in bilabial_segments(labels):
+        first = max(start - int(np.floor(lead_s * fps + 1e-9)), 0)
+        weights[first:start + 1] = 1.0
+        for edge in (first - 1, start + 1):
+            if 0 <= edge < len(weights):
+                weights[edge] = max(weights[edge], 0.5)
+    return weights
+
+
+def hold_closures(parameters, labels, fps, target, lead_s):
+    """An utterance's synthesized parameters (T, d) with the closed-lip target (d,) blended in by
+    :func:`hold_weights`; returns (T, d) float64."""
+    parameters = np.asarray(parameters, np.float64)
+    weights = hold_weights(labels, fps, lead_s)[:, None]
+    return parameters + weights * (np.asarray(target, np.float64) - parameters)

@@ -1,0 +1,59 @@
+"""Closed lips held at /p b m/: the target learnt from a corpus's tracked lips, and where an utterance takes it."""
+import numpy as np
+import pytest
+from helpers.phone_corpus import smoothed_phone_corpus
+
+from talkmesh.core.settings import TrajectorySettings
+from talkmesh.mmm import closures, synthesis
+
+FPS = 25.0
+
+
+def made_corpus(sentences=6):
+    """Sentences ``SIL AA AA AA B B AA AA SIL``: parameters (T, 2) whose first dimension is the lip gap, closed (0)
+    on the frame before each /B/ segment and half open within it, as a closure the aligner hears late looks."""
+    one = ["SIL"] * 4 + ["AA"] * 3 + ["B"] * 2 + ["AA"] * 2 + ["SIL"] * 12
+    gap_one = [1.0] * 4 + [3.0, 3.0, 0.0, 1.5, 1.5, 3.0, 3.0] + [1.0] * 12
+    labels = np.array(one * sentences)
+    gap = np.array(gap_one * sentences, np.float64)
+    parameters = np.stack([gap, np.arange(len(gap), dtype=np.float64) % 7], axis=1)
+    return labels, parameters, gap
+
+
+def test_the_target_is_the_mean_of_each_segments_most_closed_frame_and_says_where_it_lies():
+    labels, parameters, gap = made_corpus()
+    spans = [(start, start + 23) for start in range(0, len(labels), 23)]
+    target, offsets = closures.closed_lips(parameters, labels, spans, gap)
+    assert target[0] == 0.0  # the closed frame, not the segment's half-open mean
+    np.testing.assert_allclose(target[1], parameters[gap == 0.0, 1].mean())
+    assert offsets.tolist() == [-1] * len(spans)  # the lips met a frame before the /B/ the aligner heard
+    # no /p b m/ in the training sentences: no target
+    quiet = np.where(labels == "B", "AA", labels)
+    assert closures.closed_lips(parameters, quiet, spans, gap)[0] is None
+    with pytest.raises(ValueError, match="inner-lip gaps"):
+        closures.closed_lips(parameters, labels, spans, gap[:-1])
+
+
+@pytest.mark.parametrize("fps", [25.0, 30000 / 1001])
+def test_an_utterance_holds_the_target_from_a_corpus_frame_before_each_closure_to_its_start(fps):
+    labels = ["SIL"] * 3 + ["P"] * 3 + ["AA"] * 4 + ["M"] * 2 + ["SIL"] * 3
+    weights = closures.hold_weights(labels, fps, 1 / 25.0)
+    assert weights.tolist() == [0, 0.5, 1, 1, 0.5, 0, 0, 0, 0.5, 1, 1, 0.5, 0, 0, 0]
+    parameters = np.ones((len(labels), 2))
+    held = closures.hold_closures(parameters, labels, fps, np.zeros(2), 1 / 25.0)
+    np.testing.assert_allclose(held[:, 0], 1 - weights)
+    assert closures.hold_weights(["SIL", "AA", "SIL"], fps, 0.04).sum() == 0  # nothing to close
+
+
+def test_a_phone_window_file_holds_the_target_and_the_phoneme_file_never_uses_it():
+    targets = {"SIL": [0.0, 0.0], "B": [-1.0, 0.2], "AA": [2.0, 0.0], "IY": [0.8, 1.0]}
+    labels, parameters = smoothed_phone_corpus(targets, 0, 30, noise=0.02, lead=1)
+    gap = parameters[:, 0] + 1.0
+    settings = TrajectorySettings(model="phone_window", iterations=5)
+    arrays, figures = synthesis.train_speech_model(parameters, labels, settings, fps=FPS, gap=gap)
+    assert arrays["closure_target"].shape == (2,) and np.isclose(float(arrays["closure_lead_s"]), 1 / FPS)
+    assert figures["closure_segments"] > 20
+    # the target is more closed than the mean of the /B/ frames, which the smoothing half opens
+    assert arrays["closure_target"][0] < parameters[labels == "B", 0].mean() - 0.1
+    without, _ = synthesis.train_speech_model(parameters, labels, settings, fps=FPS)
+    assert "closure_target" not in without
