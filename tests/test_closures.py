@@ -57,3 +57,6 @@ def test_a_phone_window_file_holds_the_target_and_the_phoneme_file_never_uses_it
     assert arrays["closure_target"][0] < parameters[labels == "B", 0].mean() - 0.1
     without, _ = synthesis.train_speech_model(parameters, labels, settings, fps=FPS)
     assert "closure_target" not in without
+    phonemes, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(model="phonemes", iterations=5),
+                                               fps=FPS, gap=gap)
+    assert "closure_target" not in phonemes  # the trajectories close by their closure_weight

@@ -7,6 +7,7 @@ import pytest
 from talkmesh.core.errors import InputError
 from talkmesh.core.features import INNER_LIP_UPPER_MIDDLE
 from talkmesh.mmm import synthesis
+from talkmesh.mmm.closures import bilabial_segments
 from talkmesh.report import mouth_metrics
 
 WIDTH, HEIGHT = 80, 50
@@ -61,7 +62,7 @@ def test_closures_count_only_where_the_truth_closes():
     gap = np.array([1, 7, 2.5, 1.0, 7, 7, 3.0, 6, 6, 1, 1, 7, 7, 7], float)
     closed, closures = mouth_metrics.closures_closed(gap, true_gap, phones, threshold_px=1.5)
     assert (closed, closures) == (1, 2)  # M reaches 1.0; B stays at 3.0 (neighbours 7 and 6)
-    assert mouth_metrics.closure_segments(phones) == [(2, 4), (6, 7), (9, 11)]
+    assert bilabial_segments(phones) == [(2, 4), (6, 7), (9, 11)]
 
 
 def test_summary_weights_frames_and_closures():

@@ -12,7 +12,8 @@ from talkmesh.corpus.digitize import read_clip_starts, read_frame_labels
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader, VideoWriter
 from talkmesh.io.textgrid import read_frame_rate
-from talkmesh.mmm import analysis, audio_features, closures, dominance, morphable, phone_window, phones, trajectory, warp
+from talkmesh.mmm import (
+    analysis, audio_features, closures, dominance, morphable, phone_window, phones, trajectory, warp)
 
 log = logging.getLogger("talkmesh")
 
@@ -188,8 +189,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     audio : (T, b) float, optional
         The corpus frames' audio features (:func:`corpus_audio_features`): the phone window reads them too.
     gap : (T,) float, optional
-        The corpus frames' tracked inner-lip gap: with it the file also holds the closed-lip target
-        (`talkmesh.mmm.closures`) as ``closure_target`` (d,) and ``closure_lead_s`` (one corpus frame).
+        The corpus frames' tracked inner-lip gap: with it, when a regression (phone window, dominance) is kept, the
+        file also holds the closed-lip target it synthesizes with (`talkmesh.mmm.closures`) as ``closure_target``
+        (d,) and ``closure_lead_s`` (one corpus frame).
 
     Returns
     -------
@@ -239,7 +241,7 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
              + f" on the corpus's test sentences; {chosen} kept")
     if chosen != "phonemes":
         arrays |= models[chosen].to_arrays() | {"model": np.array(chosen)}
-    if gap is not None:
+    if gap is not None and chosen != "phonemes":  # a regression: it holds the corpus's closed lips
         target, offsets = closures.closed_lips(parameters, labels, sets["train"], gap)
         if target is not None:
             arrays |= {"closure_target": target, "closure_lead_s": np.float64(1.0 / fps)}
@@ -321,7 +323,7 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
         speech_model = phone_window.read_speech_model(arrays, phonemes_path)
         parameters = speech_model.predict(labels, fps, audio_features.for_model(speech_model, audio_path, len(labels),
                                                                                 fps, phonemes_path))
-        if "closure_target" in arrays and str(arrays["model"]) != "phonemes":  # a regression: closures held
+        if "closure_target" in arrays:
             parameters = closures.hold_closures(parameters, labels, fps, arrays["closure_target"],
                                                 float(arrays["closure_lead_s"]))
     else:

@@ -34,6 +34,7 @@ from talkmesh.corpus import homography as homography_fit
 from talkmesh.io.video import VideoReader
 from talkmesh.mmm import morphable
 from talkmesh.mmm import warp as mmm
+from talkmesh.mmm.closures import bilabial_segments
 from talkmesh.mmm.phones import normalized, phone_class
 from talkmesh.mmm.trajectory import segment_cores
 
@@ -53,7 +54,6 @@ side's at 1.37, and every closure counted closed before still is; on another spe
 speaker's own closed lips and opening."""
 CORE_FRACTION = 1 / 3
 """The central part of each phone segment the closed and open gaps are taken from (at least one frame)."""
-BILABIALS = ("P", "B", "M")
 MAX_LAG_FRAMES = 5
 
 
@@ -199,18 +199,6 @@ def mouth_width_px(points):
     return float(width) if width.ndim == 0 else width
 
 
-def closure_segments(frame_phones):
-    """Half-open frame ranges ``(start, stop)`` of the /p b m/ phones of a per-frame phone sequence."""
-    labels = [normalized(label) for label in frame_phones]
-    runs, start = [], 0
-    for index in range(1, len(labels) + 1):
-        if index == len(labels) or labels[index] != labels[start]:
-            if labels[start] in BILABIALS:
-                runs.append((start, index))
-            start = index
-    return runs
-
-
 def closures_closed(gap, true_gap, frame_phones, threshold_px, true_threshold_px=None):
     """Of the /p b m/ segments where the true lips close, how many the synthesized lips close in.
 
@@ -225,7 +213,7 @@ def closures_closed(gap, true_gap, frame_phones, threshold_px, true_threshold_px
     """
     true_threshold_px = threshold_px if true_threshold_px is None else true_threshold_px
     closed = closures = 0
-    for start, stop in closure_segments(frame_phones):
+    for start, stop in bilabial_segments(frame_phones):
         lo, hi = max(start - 1, 0), min(stop + 1, len(gap), len(true_gap))
         if hi <= lo or true_gap[lo:hi].min() > true_threshold_px:
             continue
