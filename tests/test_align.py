@@ -197,6 +197,17 @@ def test_boundary_errors_pair_words_by_index_and_phones_by_edit_distance():
     assert metrics["phone_boundary_error_median_ms"] == pytest.approx(10)
 
 
+def test_a_boundary_exactly_40_ms_off_is_within_40_ms_whatever_its_binary_rounding():
+    truth = Alignment(words=[Segment(0.29, 0.71, "set")], phones=[], duration_s=1.0)
+    estimated = Alignment(words=[Segment(0.33, 0.75, "set")], phones=[], duration_s=1.0)
+    assert abs(0.75 - 0.71) * 1000.0 > 40.0  # what the subtraction gives before rounding
+    errors = boundary_errors_ms(estimated, truth)
+    np.testing.assert_array_equal(errors.words_ms, [40.0, 40.0])
+    assert errors.metrics()["word_boundaries_within_40ms"] == 1.0
+    late = Alignment(words=[Segment(0.34, 0.76, "set")], phones=[], duration_s=1.0)
+    assert boundary_errors_ms(late, truth).metrics()["word_boundaries_within_40ms"] == 0.0
+
+
 def transcripts(relative_folder):
     """Rows ``(file, transcript)`` of a TRANSCRIPTS.tsv, read when the test runs."""
     with open(real_data(relative_folder, "TRANSCRIPTS.tsv"), encoding="utf-8") as table:

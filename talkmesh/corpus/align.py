@@ -64,6 +64,7 @@ PHONES = frozenset(
 # corpus video's audio.
 _DITHER_LSB = 32.0
 _DITHER_SEED = 0
+_ERROR_DECIMALS = 6  # of a millisecond
 
 _WORD = re.compile(r"[^\W_]+(?:'[^\W_]+)*")
 _APOSTROPHES = str.maketrans({"\u2019": "'", "\u2018": "'", "\u02bc": "'", "`": "'"})
@@ -196,7 +197,9 @@ def boundary_errors_ms(estimated, truth):
 
     Words and phones are paired by an edit-distance alignment of the two label sequences and only pairs
     with equal labels count (so with identical word sequences, words pair by index). Each pair gives a
-    start and an end error.
+    start and an end error, rounded to a nanosecond: boundaries that lie on the same 10 ms steps (GRID's
+    timing, a 100-rows-a-second aligner) are then exactly 0, 10, 20 ... ms apart, and one 40 ms off is within
+    40 ms whatever its binary rounding (``abs(0.75 - 0.71) * 1000`` is 40.000000000000036).
 
     Parameters
     ----------
@@ -209,8 +212,9 @@ def boundary_errors_ms(estimated, truth):
     def errors(estimated_segments, true_segments, normalize):
         pairs = _matched_pairs([normalize(segment.label) for segment in estimated_segments],
                                [normalize(segment.label) for segment in true_segments])
-        return np.array([abs(getattr(estimated_segments[i], end) - getattr(true_segments[j], end)) * 1000.0
-                         for i, j in pairs for end in ("start_s", "end_s")], dtype=np.float64)
+        errors_ms = [abs(getattr(estimated_segments[i], end) - getattr(true_segments[j], end)) * 1000.0
+                     for i, j in pairs for end in ("start_s", "end_s")]
+        return np.round(np.array(errors_ms, dtype=np.float64), _ERROR_DECIMALS)
 
     return BoundaryErrors(words_ms=errors(estimated.words, truth.words, str.lower),
                           phones_ms=errors(estimated.phones, truth.phones, lambda label: label.upper()))

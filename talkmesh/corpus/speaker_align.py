@@ -32,7 +32,11 @@ sounds, phone by phone, and aligns his other recordings with that.
 
 Measured on GRID s1 (his 100 takes at positions 3 and 4 modulo 5 by name: neither the preset's training nor its test
 sentences): word boundaries within 40 ms of his ``.align`` timing, pocketsphinx 84.3 %; the model the preset trains
-on its 98 training takes (3 states of 8 Gaussians) 93.5 % (mean error 26.5 -> 14.1 ms; first word's start 50
+on its 98 training takes (3 states of 8 Gaussians) **95.9 %** (first word's start 76 %, last word's end 97 %, between
+97.8 %; gains 2 or more on 46 takes, loses 2 or more on 3). Both his timing and this model's lie on 10 ms steps, and
+37 of its 1,200 boundaries are exactly 40 ms off; until `talkmesh.corpus.align.boundary_errors_ms` rounded its
+errors to a nanosecond, 29 of those counted as outside by their binary rounding, and every figure below was counted
+so. Counted so, the preset's model: 93.5 % (mean error 26.5 -> 14.1 ms; first word's start 50
 -> 73 %, last word's end 79 -> 94 %, between 88.3 -> 95.5 %; gains 2 or more on 41 takes, loses 2 or more on 7;
 `benchmarks/speaker_align.py`; 93.4 %, 14.8 ms and 72 % before a recording's ends could take silence); on 49 takes,
 3 Gaussians: 89.7 % (a sentence's first word's start 50 -> 64 %, its last word's end 79 -> 93 %, the boundaries
@@ -41,7 +45,13 @@ choices, each measured on those takes with models trained from 49 training takes
 Gaussians, in context: 91.4 %): 2 states 91.9 %, 4 states 88.9 %; 1 Gaussian 85.0 %, 2 89.6 %, 4 90.1 %; phones
 without context 88.7 %; trained on pocketsphinx's own alignment instead of the known timing 81.1 %. On 98 takes with
 8 Gaussians: 2 states 92.1 %; contexts from 12 frames 93.2 %, from 48 91.8 %; 8 rounds 93.4 %; 20 cepstra 93.1 %. Of
-the boundaries it moves by 40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were).
+the boundaries it moves by 40-100 ms (49 takes, 3 Gaussians), 76 % end within 40 ms (41 % were). Tried since and
+not kept, counted rounded, trained on the 100 training takes' own files (95.25 %): the silences before and after
+speech with models of their own 95.25 %; a phone's frames after silence kept out of the phone's own model 95.75 %
+(but trained on 50 takes, -0.3 and +0.2 points); 50 more takes with known timing (positions 3, validated on 4,
+counted unrounded: 92.8 against 93.2 %). The sentence's first word is what is left: where it fails, his ``.align``
+often makes "set" or "lay" 460-600 ms long (their median 335 and 375 ms), the word's sound starting later than its
+timing says (srah5s: "set" from 0.16 s, its /s/ from 0.55 s, where this model starts it).
 """
 import bisect
 import dataclasses
