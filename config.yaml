@@ -63,6 +63,7 @@ mmm:
   prototypes: 46       # prototype mouth images of the Multidimensional Morphable Model
   analysis_chunks: 4   # parallel jobs analyzing the corpus frames
   analysis_prior: 1.0  # weight of the Gaussian prior of the analysis fit (larger: fewer wild blends)
+  articulation: 1.0    # the synthesized mouth's trajectory moved this many times as far from its mean as the speech model predicts it (a regression's average under-articulates); 1: as predicted
   trajectory:          # phone targets to trajectories: changing these reruns training and synthesis, not the analysis
     order: 2                        # smoothness operator: 1 (first difference) or 2 (second)
     core_fraction: 0.34             # phone targets from the central part of each phone segment (1: all its frames)

@@ -195,6 +195,13 @@ meshik:
 stabilize:
   size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3
 
+mmm:
+  # the phone window's regression under-articulates his mouth (its MMM parameters spread a third as far as his
+  # analysed frames): on his 20 validation takes (positions 3 modulo 10, in neither training nor test) the
+  # synthesized mouth's opening against his, by the detector, 0.779 as predicted, 0.791 at 1.3, 0.794 at 1.6, 0.794
+  # at 2; mouth PSNR 23.18, -, 23.13, 22.97 dB; closures 25 of 25 at each
+  articulation: 1.6
+
 utterances:
   bbas2p: {audio: ../shared/data/video/grid_s1/video/bbas2p.mpg, transcript: ../shared/data/video/grid_s1/align/bbas2p.align}
   bwbt7s: {audio: ../shared/data/video/grid_s1/video/bwbt7s.mpg, transcript: ../shared/data/video/grid_s1/align/bwbt7s.align}

@@ -60,3 +60,12 @@ def test_a_phone_window_file_holds_the_target_and_the_phoneme_file_never_uses_it
     phonemes, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(model="phonemes", iterations=5),
                                                fps=FPS, gap=gap)
     assert "closure_target" not in phonemes  # the trajectories close by their closure_weight
+
+
+def test_articulation_moves_every_frame_further_from_the_trajectory_mean_and_1_leaves_it():
+    trajectory = np.array([[0.0, 2.0], [1.0, 2.0], [5.0, 8.0]])
+    mean = trajectory.mean(axis=0)
+    wider = synthesis.articulated(trajectory, 1.5)
+    np.testing.assert_allclose(wider.mean(axis=0), mean)
+    np.testing.assert_allclose(wider - mean, 1.5 * (trajectory - mean))
+    np.testing.assert_array_equal(synthesis.articulated(trajectory, 1.0), trajectory)

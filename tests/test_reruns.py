@@ -18,6 +18,7 @@ SETTINGS = [
     ("flow", {"flow": {"method": "farneback"}}),
     ("mmm_build", {"mmm": {"prototypes": 12}}),
     ("mmm_analyze", {"mmm": {"analysis_prior": 2.0}}),
+    ("synthesize_mouth", {"mmm": {"articulation": 1.3}}),
     ("meshik_prepare", {"meshes": {"simplify_to": 2000}}),
     ("track_drive name: heldout01", {"tracking": {"corrections": {"heldout01": {"5": [[100.0, 100.0]] * 48}}}}),
     ("meshik,meshik_corpus", {"meshik": {"smoothing": 0.5}}),  # the corpus animation is solved like a drive video

@@ -291,7 +291,7 @@ SYNTHESIS_METHODS = ("trajectory", "viseme_lookup")
 
 
 def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, parameters_path=None,
-                     method="trajectory", audio_path=None):
+                     method="trajectory", audio_path=None, articulation=1.0):
     """The mouth video of an utterance from its frame phones: trajectory, then MMM synthesis (lossless).
 
     Parameters
@@ -304,6 +304,9 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
         Where to write the MMM parameters of every frame (npz: ``parameters (T, Ks + Kt)``, ``method``).
     audio_path : str or Path, optional
         The utterance's audio, which a phone window trained with ``audio_window_s`` reads.
+    articulation : float
+        The speech model's trajectory moved this many times as far from its mean (`articulated`), before the
+        closed lips are held; 1 leaves it as predicted. The viseme lookup ignores it.
 
     Returns
     -------
@@ -321,8 +324,8 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     arrays = read_npz(phonemes_path, "retrain the phoneme models")
     if method == "trajectory":
         speech_model = phone_window.read_speech_model(arrays, phonemes_path)
-        parameters = speech_model.predict(labels, fps, audio_features.for_model(speech_model, audio_path, len(labels),
-                                                                                fps, phonemes_path))
+        parameters = articulated(speech_model.predict(labels, fps, audio_features.for_model(
+            speech_model, audio_path, len(labels), fps, phonemes_path)), articulation)
         if "closure_target" in arrays:
             parameters = closures.hold_closures(parameters, labels, fps, arrays["closure_target"],
                                                 float(arrays["closure_lead_s"]))
@@ -335,6 +338,18 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
     if parameters_path is not None:
         write_npz(parameters_path, {"parameters": parameters, "method": np.array(method)})
     return parameters
+
+
+def articulated(parameters, gain):
+    """A trajectory with every frame ``gain`` times as far from the trajectory's mean over the utterance.
+
+    A regression from phones gives each frame the corpus's average there and so under-articulates: on GRID
+    speaker s1 the phone window's MMM parameters spread a third as far as his analysed frames (RMS over the
+    dimensions). Parameters (T, d) float; returns (T, d) float64.
+    """
+    parameters = np.asarray(parameters, np.float64)
+    mean = parameters.mean(axis=0)
+    return mean + gain * (parameters - mean)
 
 
 def utterance_labels(labels_path):

@@ -91,6 +91,7 @@ rule synthesize_mouth:
         code=library_code("synthesize_mouth.py"),
         fps=SPEECH_FPS,
         method="trajectory",
+        articulation=config["mmm"]["articulation"],
     conda:
         "../envs/talkmesh.yaml"
     log:
@@ -117,6 +118,7 @@ rule synthesize_mouth_viseme_lookup:
         code=library_code("synthesize_mouth.py"),
         fps=SPEECH_FPS,
         method="viseme_lookup",
+        articulation=1.0,
     conda:
         "../envs/talkmesh.yaml"
     log:

@@ -146,6 +146,7 @@ properties:
       prototypes: {type: integer, minimum: 4, maximum: 200}
       analysis_chunks: {type: integer, minimum: 1, maximum: 1024}
       analysis_prior: {type: number, exclusiveMinimum: 0}
+      articulation: {type: number, exclusiveMinimum: 0, maximum: 4, default: 1.0}
       trajectory:
         type: object
         additionalProperties: false
