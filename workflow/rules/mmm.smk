@@ -118,7 +118,6 @@ rule synthesize_mouth_viseme_lookup:
         code=library_code("synthesize_mouth.py"),
         fps=SPEECH_FPS,
         method="viseme_lookup",
-        articulation=1.0,
     conda:
         "../envs/talkmesh.yaml"
     log:

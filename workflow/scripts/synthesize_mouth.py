@@ -6,4 +6,4 @@ with job(snakemake.log[0]):
     inputs = snakemake.input
     synthesize_mouth(inputs.morphable, inputs.model, inputs.labels, snakemake.params.fps, snakemake.output.mouth,
                      parameters_path=snakemake.output.parameters, method=snakemake.params.method,
-                     audio_path=inputs.get("audio"), articulation=snakemake.params.articulation)
+                     audio_path=inputs.get("audio"), articulation=snakemake.params.get("articulation", 1.0))
