@@ -4,7 +4,7 @@ import pytest
 from helpers.phone_corpus import smoothed_phone_corpus
 
 from talkmesh.core.settings import TrajectorySettings
-from talkmesh.mmm import closures, synthesis
+from talkmesh.mmm import closures, phone_window, synthesis
 
 FPS = 25.0
 
@@ -69,3 +69,20 @@ def test_articulation_moves_every_frame_further_from_the_trajectory_mean_and_1_l
     np.testing.assert_allclose(wider.mean(axis=0), mean)
     np.testing.assert_allclose(wider - mean, 1.5 * (trajectory - mean))
     np.testing.assert_array_equal(synthesis.articulated(trajectory, 1.0), trajectory)
+
+
+def test_a_speech_model_file_with_the_target_holds_it_in_every_prediction_and_one_without_is_left_as_it_is():
+    targets = {"SIL": [0.0, 0.0], "B": [-1.0, 0.2], "AA": [2.0, 0.0], "IY": [0.8, 1.0]}
+    labels, parameters = smoothed_phone_corpus(targets, 0, 30, noise=0.02, lead=1)
+    settings = TrajectorySettings(model="phone_window", iterations=5)
+    arrays, _ = synthesis.train_speech_model(parameters, labels, settings, fps=FPS, gap=parameters[:, 0] + 1.0)
+    plain = phone_window.read_speech_model(arrays, "model.npz")
+    held = closures.with_held_closures(plain, arrays)
+    assert isinstance(held, closures.HoldingClosures) and held.dimensions == plain.dimensions == 2
+    utterance = np.array(["SIL"] * 4 + ["AA"] * 5 + ["B"] * 3 + ["IY"] * 5 + ["SIL"] * 4)
+    weights = closures.hold_weights(utterance, FPS, 1 / FPS)
+    np.testing.assert_allclose(held.predict(utterance), plain.predict(utterance)
+                               + weights[:, None] * (arrays["closure_target"] - plain.predict(utterance)))
+    assert held.predict(utterance)[weights == 1, 0].max() < plain.predict(utterance)[weights == 1, 0].min()
+    without = {key: value for key, value in arrays.items() if not key.startswith("closure_")}
+    assert closures.with_held_closures(plain, without) is plain

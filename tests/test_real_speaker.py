@@ -73,6 +73,32 @@ def test_speech_that_opens_with_the_video_correlates_and_a_flat_baseline_does_no
     assert figures["frames"] == 75
 
 
+def test_mesh_closures_count_where_his_lips_close_judged_by_the_corpus_animation_s_own_closed_lips():
+    examples, handles = lip_examples()
+    fps = 25.0
+    phones = np.array((["AA"] * 6 + ["M"] * 3) * 4 + ["AA"] * 6)
+    closing = np.zeros((len(phones), 3))
+    closing[:, 1] = (phones == "AA").astype(float)  # the jaw opens on /AA/, shuts on /M/
+    half_open = closing.copy()
+    half_open[phones == "M", 1] = 0.7  # never below the corpus's closed-lip threshold
+    video_gap = np.where(phones == "M", 0.5, 8.0)
+    video_gap[-15:-6] = 8.0  # his lips do not meet at the last /M/: it does not count
+    corpus = np.array([[0, 0.05, 0]] * 5 + [[0, 1.0, 0]] * 5)
+    corpus_phones = np.array(["M"] * 5 + ["AA"] * 5)
+    learnt = real_speaker.mesh_closure_threshold(corpus, corpus_phones, examples, handles, 0)
+    rest = examples[0, handles[INNER_LIP_UPPER_MIDDLE], 1] - examples[0, handles[INNER_LIP_LOWER_MIDDLE], 1]
+    assert learnt["closed_gap_px"] == pytest.approx(rest + 0.05) and learnt["open_gap_px"] == pytest.approx(rest + 1)
+    for speech, closed in ((closing, 1.0), (half_open, 0.0)):
+        figures = real_speaker.speech_against_video(speech, fps, phones, video_points_with_gap(video_gap), fps,
+                                                    examples, handles, 0, corpus, corpus_phones, drive_weights=closing,
+                                                    video_phones=phones, closure_threshold_px=2.0)
+        assert figures["speech_closures"] == figures["drive_closures"] == 3
+        assert figures["speech_closures_closed_fraction"] == closed and figures["drive_closures_closed_fraction"] == 1
+        assert figures["mesh_closure_threshold"] == pytest.approx(learnt["threshold_px"])
+    assert "speech_closures" not in real_speaker.speech_against_video(
+        closing, fps, phones, video_points_with_gap(video_gap), fps, examples, handles, 0, corpus, corpus_phones)
+
+
 def test_lips_that_spread_and_round_with_the_video_s_correlate_in_width_and_a_jaw_alone_does_not():
     examples, handles = lip_examples()
     fps = 25.0

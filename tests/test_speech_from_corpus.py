@@ -6,6 +6,8 @@ from helpers.meshes import prepared_rig
 from helpers.phone_corpus import smoothed_phone_corpus
 
 from talkmesh.core.errors import InputError
+from talkmesh.core.features import INNER_LIP_LOWER_MIDDLE
+from talkmesh.core.settings import TrajectorySettings
 from talkmesh.io.ply import read_ply
 from talkmesh.io.records import read_npz
 from talkmesh.io.textgrid import read_frame_labels
@@ -20,6 +22,7 @@ from talkmesh.meshik.speech import (
     write_blended_meshes,
 )
 from talkmesh.mmm import phones, synthesis
+from talkmesh.mmm.closures import HoldingClosures, hold_weights
 
 # example weights of each phone's pose over four examples (0 is the neutral): what the corpus animation shows
 TARGETS = {"SIL": [1.0, 0.0, 0.0, 0.0], "M": [0.6, 0.4, 0.0, 0.0], "AA": [0.1, 0.0, 0.9, 0.0],
@@ -80,6 +83,28 @@ def test_blended_meshes_are_the_examples_weighted_one_file_per_frame(tmp_path):
     expected = vertices[0] + sum(w * (vertices[k] - vertices[0]) for k, w in enumerate(weights[2]) if k)
     np.testing.assert_allclose(meshes[2], expected, atol=1e-6)
     np.testing.assert_allclose(blend_examples(vertices[0], vertices - vertices[0], weights[2]), expected)
+
+
+def test_the_speech_path_holds_the_corpus_animation_s_closed_lips_when_a_regression_is_kept(tmp_path):
+    labels, weights = corpus()
+    write_labels(tmp_path / "corpus_phones.tsv", labels)
+    np.savez(tmp_path / "weights.npz", weights=weights)
+    points = np.zeros((len(labels), 48, 2))
+    points[:, INNER_LIP_LOWER_MIDDLE, 1] = 4.0 - 3 * weights[:, 1]  # the tracked lips close with example 1
+    np.savez(tmp_path / "track.npz", points=points)
+    settings = TrajectorySettings(model="phone_window", iterations=5)
+    synthesis.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz",
+                            settings=settings, track_path=tmp_path / "track.npz")
+    model = trained_models(tmp_path)
+    assert isinstance(model, HoldingClosures)
+    utterance = np.array(["SIL"] * 6 + ["AA"] * 8 + ["M"] * 3 + ["AA"] * 8 + ["SIL"] * 6)
+    held = synthesize_weights(model, utterance, 4)
+    np.testing.assert_allclose(held[hold_weights(utterance, 29.97, float(model.lead_s)) == 1], model.target[None]
+                               .repeat(2, axis=0))
+    np.savez(tmp_path / "track.npz", points=points[:-3])
+    with pytest.raises(InputError, match=r"track\.npz.*frames.*track the corpus again"):
+        synthesis.train_weights(tmp_path / "weights.npz", tmp_path / "corpus_phones.tsv", tmp_path / "model.npz",
+                                settings=settings, track_path=tmp_path / "track.npz")
 
 
 def test_weights_of_another_corpus_length_are_refused_with_their_name_and_no_model(tmp_path):

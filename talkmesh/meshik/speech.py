@@ -18,7 +18,7 @@ from talkmesh.core.errors import InputError
 from talkmesh.core.features import EYES_AND_BROWS, LIPS_JAW_AND_CHIN
 from talkmesh.core.progress import Progress
 from talkmesh.io.ply import write_ply
-from talkmesh.mmm import audio_features, phone_window
+from talkmesh.mmm import audio_features, closures, phone_window
 from talkmesh.mmm.phones import background_frames
 
 
@@ -56,9 +56,11 @@ def read_speech_model(arrays, where):
 
     Returns
     -------
-    talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.trajectory.PhonemeModels
+    talkmesh.mmm.phone_window.PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel,
+    talkmesh.mmm.trajectory.PhonemeModels or talkmesh.mmm.closures.HoldingClosures
+        A regression trained with the corpus's closed lips holds them at every /p b m/.
     """
-    return phone_window.read_speech_model(arrays, where)
+    return closures.with_held_closures(phone_window.read_speech_model(arrays, where), arrays)
 
 
 def synthesize_weights(model, labels, example_count, where="the speech model", fps=None, audio_path=None):

@@ -16,7 +16,13 @@ frames' targets instead (``closure_weight``, `talkmesh.mmm.trajectory`); this mo
   first frame to that frame take the target; the frame either side of those takes half of it.
 
 On those validation takes the hold closes 25 of his 25 closures, the opening correlation 0.775 -> 0.779.
+
+The speech path's model of the corpus animation's example weights holds the closed lips the same way
+(:class:`HoldingClosures`, from the target its file keeps: `with_held_closures`), so the meshes close where the
+synthesized mouth does.
 """
+import dataclasses
+
 import numpy as np
 
 from talkmesh.mmm.phones import normalized, phone_class, segments
@@ -88,3 +94,47 @@ def hold_closures(parameters, labels, fps, target, lead_s):
     parameters = np.asarray(parameters, np.float64)
     weights = hold_weights(labels, fps, lead_s)[:, None]
     return parameters + weights * (np.asarray(target, np.float64) - parameters)
+
+
+@dataclasses.dataclass
+class HoldingClosures:
+    """A regression (phone window or dominance model) whose every prediction holds the corpus's closed lips.
+
+    Attributes
+    ----------
+    model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.dominance.DominanceModel
+    target : (d,) float64
+        The closed-lip target (:func:`closed_lips`).
+    lead_s : float
+        How long before each /p b m/ segment's first frame the target is held (:func:`hold_weights`).
+    """
+
+    model: object
+    target: np.ndarray
+    lead_s: float
+
+    @property
+    def dimensions(self):
+        return self.model.dimensions
+
+    @property
+    def fps(self):
+        return self.model.fps
+
+    @property
+    def reads_audio(self):
+        return getattr(self.model, "reads_audio", False)
+
+    def predict(self, labels, fps=None, audio=None):
+        """The model's prediction (T, d) for frame phones (T,) str at ``fps`` (default the corpus's), with the
+        target held at the closures (:func:`hold_closures`)."""
+        fps = self.model.fps if fps is None else fps
+        return hold_closures(self.model.predict(labels, fps, audio), labels, fps, self.target, self.lead_s)
+
+
+def with_held_closures(model, arrays):
+    """``model`` holding the closed-lip target of its speech model file's ``arrays`` (``closure_target`` (d,),
+    ``closure_lead_s``) as :class:`HoldingClosures`; the model itself when the file has none."""
+    if "closure_target" not in arrays:
+        return model
+    return HoldingClosures(model, np.asarray(arrays["closure_target"], np.float64), float(arrays["closure_lead_s"]))

@@ -78,12 +78,9 @@ def train(analysis_paths, labels_path, out_path, settings=None, audio_path=None,
     parameters, psnr = read_analysis(analysis_paths)
     masks, _ = phones.corpus_split(labels, starts)
     fps = read_frame_rate(labels_path)
-    gap = None
-    if track_path is not None:
-        gap = inner_gap_px(read_npz(track_path, "track the corpus again", keys=("points",))["points"])
     arrays, figures = train_speech_model(parameters, labels, settings, clip_starts=starts, fps=fps,
                                          audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts),
-                                         gap=gap)
+                                         gap=corpus_gap(track_path, len(labels)))
     write_npz(out_path, arrays)
     return {"analysis_psnr_test_mean_db": float(psnr[masks["test"]].mean()),
             "analysis_psnr_test_p5_db": float(np.percentile(psnr[masks["test"]], 5)), **figures}
@@ -251,6 +248,18 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         | {f"{name}_chosen": float(chosen == name) for name in models if name != "phonemes"}
 
 
+def corpus_gap(track_path, frame_count):
+    """The inner-lip gap (T,) float64 of the corpus's tracked points (``results/corpus/track.npz``), or None without
+    a track; a track of another length than the corpus's ``frame_count`` frames is stale (InputError naming it)."""
+    if track_path is None:
+        return None
+    points = read_npz(track_path, "track the corpus again", keys=("points",))["points"]
+    if len(points) != frame_count:
+        raise InputError(track_path, f"holds {len(points)} frames, the corpus {frame_count}",
+                         "track the corpus again from the current corpus", stale=track_path)
+    return inner_gap_px(points)
+
+
 def corpus_audio_features(audio_path, settings, frame_count, fps, clip_starts=None):
     """The corpus frames' audio features (`talkmesh.mmm.audio_features.speech_features`, each take normalized on its
     own) when the settings' phone window reads audio, else None. (T, b) float64"""
@@ -361,7 +370,8 @@ def utterance_labels(labels_path):
     return labels
 
 
-def train_weights(weights_path, labels_path, out_path, settings=None, examples_path=None, audio_path=None):
+def train_weights(weights_path, labels_path, out_path, settings=None, examples_path=None, audio_path=None,
+                  track_path=None):
     """Phoneme models over MeshIK's example weights: the trajectory model of :func:`train`, trained on the
     corpus video's own animation (its frames tracked and solved like a drive video's) instead of its MMM
     parameters, so that speech can be animated without passing through a synthesized video.
@@ -380,6 +390,9 @@ def train_weights(weights_path, labels_path, out_path, settings=None, examples_p
         move nothing the measures see).
     audio_path : str or Path, optional
         The corpus audio, as for :func:`train`.
+    track_path : str or Path, optional
+        The corpus's tracked points, as for :func:`train`: a regression kept then holds the closed lips of the
+        corpus animation (the weights of the frames where the tracked inner lips are closest, `talkmesh.mmm.closures`).
 
     Returns
     -------
@@ -401,6 +414,7 @@ def train_weights(weights_path, labels_path, out_path, settings=None, examples_p
     starts, fps = read_clip_starts(labels_path), read_frame_rate(labels_path)
     arrays, figures = train_speech_model(weights, labels, settings, shared_scale=True, clip_starts=starts, fps=fps,
                                          projection=projection,
-                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts))
+                                         audio=corpus_audio_features(audio_path, settings, len(labels), fps, starts),
+                                         gap=corpus_gap(track_path, len(labels)))
     write_npz(out_path, arrays)
     return figures

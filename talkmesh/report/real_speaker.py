@@ -158,8 +158,24 @@ def weight_correlation(weights, other):
     return float(np.mean(values)) if values else 0.0
 
 
+def mesh_closure_threshold(corpus_weights, corpus_phones, examples, handles, reference):
+    """The closed-lip threshold of the meshes' inner-lip gap, learnt from the corpus animation's own meshes.
+
+    The gap (:func:`handles_inner_gap`) of the corpus animation's frames at the core of its /p b m/ and of its open
+    vowels (:func:`talkmesh.report.mouth_metrics.closure_and_open_frames`) gives the threshold, as the detector's is
+    learnt from the corpus video (:func:`talkmesh.report.mouth_metrics.closure_threshold`; ``_px`` there: mesh
+    units here). corpus_weights (C, k) float, corpus_phones (C,) str, examples (k, n, 3); returns that dict.
+    """
+    from talkmesh.report.mouth_metrics import closure_and_open_frames, closure_threshold
+
+    closed, opened = closure_and_open_frames(corpus_phones)
+    gap = handles_inner_gap(blended_handles(corpus_weights, examples, handles, reference))
+    return closure_threshold(gap[closed], gap[opened], "the corpus animation's meshes")
+
+
 def speech_against_video(speech_weights, speech_fps, speech_phones, video_points, video_fps, examples, handles,
-                         reference, corpus_weights, corpus_phones, drive_weights=None):
+                         reference, corpus_weights, corpus_phones, drive_weights=None, video_phones=None,
+                         closure_threshold_px=None):
     """The speech animation of one test sentence against the detector on its real video.
 
     Parameters
@@ -179,30 +195,47 @@ def speech_against_video(speech_weights, speech_fps, speech_phones, video_points
         The corpus animation's weights; with ``corpus_phones`` (C,) str, for the mean-viseme baseline.
     drive_weights : (S, k) float, optional
         The drive path's weights for the same video.
+    video_phones : (S,) str, optional
+        The phone at each video frame; with ``closure_threshold_px``, the detector's closed-lip threshold
+        (:func:`detected_closure_thresholds`), the /p b m/ closures are counted: of those where his lips close on
+        the video, how many each animation's meshes close in (:func:`talkmesh.report.mouth_metrics.closures_closed`,
+        the meshes judged by :func:`mesh_closure_threshold`).
 
     Returns
     -------
     dict
         Flat figures: ``speech_``, ``mean_viseme_`` and ``drive_opening_correlation`` / ``_lag_frames`` /
         ``_width_correlation`` (:func:`lip_figures`),
-        ``speech_vs_drive_opening_correlation``, ``speech_vs_drive_weight_correlation``, ``frames``.
+        ``speech_vs_drive_opening_correlation``, ``speech_vs_drive_weight_correlation``, ``frames``; with the
+        phones and threshold also ``<animation>_closures_closed_fraction`` and ``<animation>_closures``, and
+        ``mesh_closure_threshold``.
     """
     video_gap, video_width = inner_gap_px(video_points), mouth_width_px(video_points)
     times = frame_times_s(len(video_points), video_fps)
     speech = at_times(speech_weights, speech_fps, times)
     viseme = at_times(mean_viseme_meshes(corpus_weights, corpus_phones, speech_phones), speech_fps, times)
-    speech_vertices = blended_handles(speech, examples, handles, reference)
-    figures = {**lip_figures("speech", speech_vertices, video_gap, video_width),
-               **lip_figures("mean_viseme", blended_handles(viseme, examples, handles, reference), video_gap,
-                             video_width)}
+    animations = {"speech": blended_handles(speech, examples, handles, reference),
+                  "mean_viseme": blended_handles(viseme, examples, handles, reference)}
+    figures = {**lip_figures("speech", animations["speech"], video_gap, video_width),
+               **lip_figures("mean_viseme", animations["mean_viseme"], video_gap, video_width)}
     if drive_weights is not None:
         drive = np.asarray(drive_weights, np.float64)[:len(times)]
-        drive_vertices = blended_handles(drive, examples, handles, reference)
+        animations["drive"] = blended_handles(drive, examples, handles, reference)
         count = min(len(drive), len(speech))
-        figures.update(lip_figures("drive", drive_vertices, video_gap[:len(drive)], video_width[:len(drive)]))
-        figures["speech_vs_drive_opening_correlation"] = correlation(handles_inner_gap(speech_vertices[:count]),
-                                                                     handles_inner_gap(drive_vertices[:count]))
+        figures.update(lip_figures("drive", animations["drive"], video_gap[:len(drive)], video_width[:len(drive)]))
+        figures["speech_vs_drive_opening_correlation"] = correlation(handles_inner_gap(animations["speech"][:count]),
+                                                                     handles_inner_gap(animations["drive"][:count]))
         figures["speech_vs_drive_weight_correlation"] = weight_correlation(speech[:count], drive[:count])
+    if video_phones is not None and closure_threshold_px is not None:
+        from talkmesh.report.mouth_metrics import closures_closed
+
+        threshold = mesh_closure_threshold(corpus_weights, corpus_phones, examples, handles, reference)["threshold_px"]
+        figures["mesh_closure_threshold"] = threshold
+        for name, vertices in animations.items():
+            closed, closures = closures_closed(handles_inner_gap(vertices), video_gap[:len(vertices)],
+                                               list(video_phones)[:len(vertices)], threshold, closure_threshold_px)
+            figures[f"{name}_closures_closed_fraction"] = float(closed / closures) if closures else 1.0
+            figures[f"{name}_closures"] = int(closures)
     figures["frames"] = len(times)
     return figures
 

@@ -49,12 +49,16 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     detected = real_speaker.video_landmarks(paths["video"])
     examples = read_npz(paths["examples"], "prepare the example meshes again")
     speech_phones = read_frame_labels(paths["speech_labels"])
+    phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
+                                                       real_speaker.frame_times_s(len(detected), video_fps))]
+    thresholds = json.loads(Path(paths["closure_thresholds"]).read_text(encoding="utf-8"))
     figures = real_speaker.speech_against_video(
         read_npz(paths["speech_weights"], "make the speech meshes again")["weights"], speech_fps, speech_phones,
         detected, video_fps, examples["vertices"], examples["handles"], int(examples["reference"]),
         read_npz(paths["corpus_weights"], "solve the corpus animation again")["weights"],
         read_frame_labels(paths["corpus_labels"]),
-        read_npz(paths["drive_weights"], "solve the drive video again")["weights"])
+        read_npz(paths["drive_weights"], "solve the drive video again")["weights"], video_phones=phones,
+        closure_threshold_px=thresholds["closure_threshold_px"])
     figures.update(real_speaker.tracking_against_landmarks(
         read_npz(paths["drive_track"], "track the drive video again")["points"], detected))
     model = morphable.load_model(paths["morphable"])
@@ -64,9 +68,6 @@ def metrics_real_sentence(paths, speech_fps, out_path):
     reference = to_analysis_pixels(load_points(paths["points"]), info["source_size"], info["analysis_size"])
     template = next(iter(VideoReader(paths["stabilized"])))[2]
     real_crops, real_points = real_speaker.real_video_in_crop(paths["video"], template, motion["mask"], box, detected)
-    phones = speech_phones[real_speaker.nearest_frames(len(speech_phones), speech_fps,
-                                                       real_speaker.frame_times_s(len(detected), video_fps))]
-    thresholds = json.loads(Path(paths["closure_thresholds"]).read_text(encoding="utf-8"))
     for name, mouth_path in (("synthesized", paths["mouth"]), ("viseme_lookup", paths["baseline_mouth"])):
         crops = np.stack([frame for _, _, frame in VideoReader(mouth_path)])
         points = real_speaker.detected_crop_points(

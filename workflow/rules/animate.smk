@@ -185,6 +185,7 @@ rule speech_train:
         labels="results/corpus/frame_phones.tsv",
         examples="results/meshik/examples.npz",
         audio="results/corpus/audio.wav",
+        track="results/corpus/track.npz",
     output:
         model="results/meshik/speech_model.npz",
         metrics="results/metrics/speech_trajectory.json",

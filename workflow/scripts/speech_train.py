@@ -7,5 +7,6 @@ from talkmesh.stages import job
 with job(snakemake.log[0]):
     settings = TrajectorySettings(**snakemake.params.trajectory)
     figures = train_weights(snakemake.input.weights, snakemake.input.labels, snakemake.output.model,
-                            settings=settings, examples_path=snakemake.input.examples, audio_path=snakemake.input.audio)
+                            settings=settings, examples_path=snakemake.input.examples, audio_path=snakemake.input.audio,
+                            track_path=snakemake.input.track)
     write_json(snakemake.output.metrics, figures)
