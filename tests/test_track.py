@@ -503,3 +503,29 @@ def test_without_a_face_or_with_recovery_turned_off_the_detector_check_stands_as
     face_frames, face_truth = studio_take
     off = point_sets.TrackerSettings(recovery_interval=0)
     assert tracker._detector_check(cv2.cvtColor(face_frames[0], cv2.COLOR_BGR2GRAY), face_truth[0], off) is None
+
+
+def test_a_drive_video_whose_first_frames_show_no_face_is_tracked_from_the_first_face_and_held_before_it(
+        tiny_run, tmp_path, caplog):
+    from talkmesh.io.video import VideoReader, VideoWriter
+    from talkmesh.tracking.clips import track_video
+
+    source = tiny_run / "demo/heldout/heldout01/video.mp4"
+    reader = VideoReader(source)
+    faces = [frame for index, _, frame in reader if index < 8]
+    grey = np.full_like(faces[0], 128)  # a damaged start: GRID s1's lrarzn opens on 12 such frames
+    for name, frames in (("faces.mkv", faces), ("late.mkv", [grey] * 3 + faces)):
+        with VideoWriter(tmp_path / name, fps=reader.fps, size=reader.size, lossless=True) as writer:
+            for frame in frames:
+                writer.write(frame)
+    arguments = {"reference_video": tiny_run / "demo/corpus.mp4", "reference_points_path": tiny_run / "demo/points.json"}
+    track_video(tmp_path / "faces.mkv", tmp_path / "faces.npz", **arguments)
+    with caplog.at_level("WARNING", logger="talkmesh"):
+        track_video(tmp_path / "late.mkv", tmp_path / "late.npz", **arguments)
+    assert "late.mkv: the landmark detector finds no face on its first 3 frames" in caplog.text
+    with np.load(tmp_path / "faces.npz") as alone, np.load(tmp_path / "late.npz") as late:
+        assert len(late["points"]) == 11
+        for key in ("points", "stabilized_points", "homographies", "flags"):  # from the first face on: the same track
+            np.testing.assert_allclose(late[key][3:], alone[key], err_msg=key)
+        np.testing.assert_array_equal(late["points"][:3], np.repeat(alone["points"][:1], 3, axis=0))
+        assert (late["flags"][:3] == point_sets.LOST).all()

@@ -1,17 +1,23 @@
 """Tracking a whole clip: a drive video, the corpus video, or the synthesized face of an utterance.
 """
+import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
 
 from talkmesh.core.errors import InputError
+from talkmesh.core.progress import log
 from talkmesh.corpus.homography import scale_homographies, stabilize_points
 from talkmesh.corpus.stabilize import estimate_head_motion
 from talkmesh.io.records import read_npz, write_npz
 from talkmesh.io.video import VideoReader
-from talkmesh.tracking.landmarks import initial_points_automatic
-from talkmesh.tracking.point_sets import load_points
+from talkmesh.tracking.landmarks import detect_face_boxes, initial_points_automatic
+from talkmesh.tracking.point_sets import LOST, load_points
 from talkmesh.tracking.tracker import track_points
+
+FACE_SEARCH_S = 5.0
+"""How far into a drive video the first frame with a face is looked for (the detector takes 0.1-0.3 s a frame)."""
 
 
 def track_video(video_path, out_path, points_path=None, reference_video=None, reference_points_path=None,
@@ -27,22 +33,35 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
 
     ``head_motion_path`` gives the video's head motion when it is known already (the corpus's
     ``head_motion.npz``: ``homographies (T, 3, 3)`` at its ``analysis_size``); otherwise it is estimated.
+
+    Without ``points_path``, a video whose first frames show no face (a fade from black, a damaged start: GRID
+    s1's ``lrarzn`` begins with 12 grey frames of undecoded blocks) is tracked from the first frame the landmark
+    detector finds a face on within :data:`FACE_SEARCH_S`; the frames before it hold that frame's points, flagged
+    ``LOST``, and its head pose, with a warning.
     """
     reader = VideoReader(video_path)
-    first = next(iter(reader))[2]
+    lead, first = (0, next(iter(reader))[2]) if points_path is not None else first_face_frame(video_path)
     if points_path is not None:
         initial = load_points(points_path, image_size=reader.size, video=video_path)
     elif reference_video is not None and next(iter(VideoReader(reference_video)))[2].shape == first.shape:
         initial = carry_points_over(reference_video, reference_points_path, first, video_path)
     else:
         initial = initial_points_automatic(first, where=f"the drive points of {video_path}")
-    keys = {int(frame): np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()}
-    result = track_points(VideoReader(video_path), initial, corrections=keys or None, name=str(video_path))
+    if lead:
+        log.warning(f"{video_path}: the landmark detector finds no face on its first {lead} frames; they hold the "
+                    f"points and head pose of frame {lead}, where tracking starts")
+
+    def frames():
+        return itertools.islice((frame for _, _, frame in VideoReader(video_path)), lead, None)
+
+    keys = {int(frame) - lead: np.asarray(points, dtype=np.float64) for frame, points in (corrections or {}).items()
+            if int(frame) >= lead}
+    result = track_points(frames(), initial, corrections=keys or None, name=str(video_path))
+    result = held_before(result, lead)
     if head_motion_path is None:
-        frames = (frame for _, _, frame in VideoReader(video_path))
-        motion = estimate_head_motion(frames, analysis_size=analysis_size, frame_count=reader.frame_count,
+        motion = estimate_head_motion(frames(), analysis_size=analysis_size, frame_count=reader.frame_count - lead,
                                       source=str(video_path))
-        homographies = motion.homographies
+        homographies = np.concatenate([np.repeat(motion.homographies[:1], lead, axis=0), motion.homographies])
     else:
         motion = read_npz(head_motion_path, "estimate the head motion again",
                           keys=("homographies", "analysis_size"))
@@ -53,6 +72,35 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
                              "estimate the head motion again from this video", stale=head_motion_path)
     _write_track(out_path, result.points, result.flags, result.fb_error_px,
                  scale_homographies(homographies, analysis_size, reader.size), reader.fps, reader.size)
+
+
+def first_face_frame(video_path, within_s=FACE_SEARCH_S):
+    """The first frame of a video's first ``within_s`` seconds on which the landmark detector finds a face:
+    ``(index, (H, W, 3) uint8 frame)``; ``(0, first frame)`` when it finds none there (the points' own checks
+    then name the video)."""
+    reader = VideoReader(video_path)
+    first = None
+    for index, time_s, frame in reader:
+        if first is None:
+            first = frame
+        if time_s > within_s:
+            break
+        if len(detect_face_boxes(frame)):
+            return index, frame
+    return 0, first
+
+
+def held_before(result, lead):
+    """A track of a video's frames from ``lead`` on, with ``lead`` frames before it holding its first frame's
+    points (flagged ``LOST``, no forward-backward error): a TrackResult of the whole video."""
+    if not lead:
+        return result
+    return dataclasses.replace(
+        result, points=np.concatenate([np.repeat(result.points[:1], lead, axis=0), result.points]),
+        flags=np.concatenate([np.full((lead, *result.flags.shape[1:]), LOST, result.flags.dtype), result.flags]),
+        fb_error_px=np.concatenate([np.zeros((lead, *result.fb_error_px.shape[1:]), result.fb_error_px.dtype),
+                                    result.fb_error_px]),
+        keyframes=np.asarray(result.keyframes) + lead)
 
 
 def _write_track(out_path, points, flags, fb_error_px, homographies, fps, size, **extra):
@@ -147,7 +195,6 @@ def track_synthesized(face, out_path, points_path, info_path, fps=None, track_si
     track_size : (int, int), optional
         Width and height to track at; defaults to the corpus video's size (``source_size`` in ``info_path``).
     """
-    import itertools
     import json
 
     import cv2
