@@ -191,6 +191,10 @@ meshik:
     constraint_weight: 3
     point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0,  # where the lips meet, out of sight
                     lip_outer_right_corner: 1, lip_outer_left_corner: 1}
+  speech_trajectory:  # the speech meshes hold the corpus animation's closed lips at /p b m/, as the mouth does: on
+    # his 20 validation takes, of the 25 closures his lips make, the meshes close 25 held, 18 not; their opening
+    # against his 0.831 against 0.823, their mouth width 0.582 against 0.627 (the held pose has his mean closed width)
+    hold_closed_lips: true
 
 stabilize:
   size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3

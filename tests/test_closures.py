@@ -37,12 +37,22 @@ def test_the_target_is_the_mean_of_each_segments_most_closed_frame_and_says_wher
 @pytest.mark.parametrize("fps", [25.0, 30000 / 1001])
 def test_an_utterance_holds_the_target_from_a_corpus_frame_before_each_closure_to_its_start(fps):
     labels = ["SIL"] * 3 + ["P"] * 3 + ["AA"] * 4 + ["M"] * 2 + ["SIL"] * 3
-    weights = closures.hold_weights(labels, fps, 1 / 25.0)
+    weights = closures.hold_weights(labels, fps, (-1 / 25.0, 0.0))
     assert weights.tolist() == [0, 0.5, 1, 1, 0.5, 0, 0, 0, 0.5, 1, 1, 0.5, 0, 0, 0]
     parameters = np.ones((len(labels), 2))
-    held = closures.hold_closures(parameters, labels, fps, np.zeros(2), 1 / 25.0)
+    held = closures.hold_closures(parameters, labels, fps, np.zeros(2), (-1 / 25.0, 0.0))
     np.testing.assert_allclose(held[:, 0], 1 - weights)
-    assert closures.hold_weights(["SIL", "AA", "SIL"], fps, 0.04).sum() == 0  # nothing to close
+    assert closures.hold_weights(["SIL", "AA", "SIL"], fps, (-0.04, 0.0)).sum() == 0  # nothing to close
+    # lips that meet on the segment's first frame or the next (the studio's) are held there
+    later = closures.hold_weights(labels, fps, (0.0, 1 / 25.0))
+    assert later.tolist() == [0, 0, 0.5, 1, 1, 0.5, 0, 0, 0, 0.5, 1, 1, 0.5, 0, 0]
+
+
+def test_where_the_lips_are_held_is_the_middle_half_of_where_the_corpus_s_lips_met():
+    assert closures.closure_span_s([-1, -1, 0, 0, -1, 0, 1, 2], 25.0) == (-0.04, 0.0)  # GRID s1's: a frame early
+    assert closures.closure_span_s([0, 0, 1, 1, 0, 1, 2, -1], 30.0) == (0.0, 1 / 30.0)
+    assert closures.file_span_s({"closure_span_s": np.array([0.0, 0.04])}) == (0.0, 0.04)
+    assert closures.file_span_s({"closure_lead_s": np.float64(0.04)}) == (-0.04, 0.0)  # a file from before
 
 
 def test_a_phone_window_file_holds_the_target_and_the_phoneme_file_never_uses_it():
@@ -51,12 +61,18 @@ def test_a_phone_window_file_holds_the_target_and_the_phoneme_file_never_uses_it
     gap = parameters[:, 0] + 1.0
     settings = TrajectorySettings(model="phone_window", iterations=5)
     arrays, figures = synthesis.train_speech_model(parameters, labels, settings, fps=FPS, gap=gap)
-    assert arrays["closure_target"].shape == (2,) and np.isclose(float(arrays["closure_lead_s"]), 1 / FPS)
+    assert arrays["closure_target"].shape == (2,)
+    low, high = arrays["closure_span_s"] * FPS  # whole corpus frames around the segment's first, in order
+    assert low == round(low) and high == round(high) and -1 <= low <= high <= 3
     assert figures["closure_segments"] > 20
     # the target is more closed than the mean of the /B/ frames, which the smoothing half opens
     assert arrays["closure_target"][0] < parameters[labels == "B", 0].mean() - 0.1
     without, _ = synthesis.train_speech_model(parameters, labels, settings, fps=FPS)
     assert "closure_target" not in without
+    not_held, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(
+        model="phone_window", iterations=5, hold_closed_lips=False), fps=FPS, gap=gap)
+    assert "closure_target" not in not_held and not_held["model"] == "phone_window"
+    assert figures["test_error_held_closures"] > 0
     phonemes, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(model="phonemes", iterations=5),
                                                fps=FPS, gap=gap)
     assert "closure_target" not in phonemes  # the trajectories close by their closure_weight
@@ -80,7 +96,7 @@ def test_a_speech_model_file_with_the_target_holds_it_in_every_prediction_and_on
     held = closures.with_held_closures(plain, arrays)
     assert isinstance(held, closures.HoldingClosures) and held.dimensions == plain.dimensions == 2
     utterance = np.array(["SIL"] * 4 + ["AA"] * 5 + ["B"] * 3 + ["IY"] * 5 + ["SIL"] * 4)
-    weights = closures.hold_weights(utterance, FPS, 1 / FPS)
+    weights = closures.hold_weights(utterance, FPS, held.span_s)
     np.testing.assert_allclose(held.predict(utterance), plain.predict(utterance)
                                + weights[:, None] * (arrays["closure_target"] - plain.predict(utterance)))
     assert held.predict(utterance)[weights == 1, 0].max() < plain.predict(utterance)[weights == 1, 0].min()

@@ -99,7 +99,7 @@ def test_the_speech_path_holds_the_corpus_animation_s_closed_lips_when_a_regress
     assert isinstance(model, HoldingClosures)
     utterance = np.array(["SIL"] * 6 + ["AA"] * 8 + ["M"] * 3 + ["AA"] * 8 + ["SIL"] * 6)
     held = synthesize_weights(model, utterance, 4)
-    np.testing.assert_allclose(held[hold_weights(utterance, 29.97, float(model.lead_s)) == 1], model.target[None]
+    np.testing.assert_allclose(held[hold_weights(utterance, 29.97, model.span_s) == 1], model.target[None]
                                .repeat(2, axis=0))
     np.savez(tmp_path / "track.npz", points=points[:-3])
     with pytest.raises(InputError, match=r"track\.npz.*frames.*track the corpus again"):

@@ -105,6 +105,7 @@ class TrajectorySettings:
     per_dimension_smoothness: bool = True
     train_variances: bool = True
     hold_closure_variances: bool = True
+    hold_closed_lips: bool = True
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = None

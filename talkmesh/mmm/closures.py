@@ -12,14 +12,20 @@ frames' targets instead (``closure_weight``, `talkmesh.mmm.trajectory`); this mo
   frame whose tracked inner lips are closest together (the corpus's own track, the workflow's instrument); the mean
   of those frames' parameters. On GRID s1's 75 training segments that frame is the segment's first (26) or the one
   before it (35): the lips meet before the sound the aligner hears, and only in 15 later.
-- **Hold** (:func:`hold_closures`): in an utterance, the frames from one corpus frame before each /p b m/ segment's
-  first frame to that frame take the target; the frame either side of those takes half of it.
+- **Hold** (:func:`hold_closures`): in an utterance, the frames around each /p b m/ segment's first frame where the
+  corpus's lips meet take the target, the frame either side of those half of it. Where is learnt from the corpus
+  (:func:`closure_span_s`: the middle half of the most closed frames' offsets): on GRID s1 from a frame before the
+  segment's first to that frame; on the studio's seed 0, whose lips meet on the segment's first frame (24 of 48)
+  or the next (19), from the first to the next.
 
 On those validation takes the hold closes 25 of his 25 closures, the opening correlation 0.775 -> 0.779.
 
-The speech path's model of the corpus animation's example weights holds the closed lips the same way
-(:class:`HoldingClosures`, from the target its file keeps: `with_held_closures`), so the meshes close where the
-synthesized mouth does.
+The speech path's model of the corpus animation's example weights can hold the closed lips the same way
+(:class:`HoldingClosures`, from the target its file keeps: `with_held_closures`; ``hold_closed_lips`` of
+``meshik.speech_trajectory``, off by default). It costs a regression its average error, for lips that visibly meet:
+on the studio's seed 0 the dominance model's held-out lip error over the better baseline goes 0.541 -> 0.659 with it
+(its corpus test sentences 0.350 -> 0.376; the studio's speaker closes by the same dominance functions), and on GRID
+s1 the phone window's corpus test sentences 0.658 -> 0.664.
 """
 import dataclasses
 
@@ -72,27 +78,47 @@ def closed_lips(parameters, labels, spans, gap):
     return parameters[picked].mean(axis=0), np.asarray(offsets, np.int64)
 
 
-def hold_weights(labels, fps, lead_s):
+def closure_span_s(offsets, fps):
+    """Where an utterance holds the closed lips, from the corpus's most closed frames' ``offsets`` (n,) int (frames
+    from their segment's first, :func:`closed_lips`) at ``fps``: ``(from_s, to_s)`` float, the 25th and 75th
+    percentiles of the offsets in seconds."""
+    low, high = np.percentile(np.asarray(offsets, np.float64), [25, 75])
+    return float(np.round(low) / fps), float(np.round(high) / fps)
+
+
+def file_span_s(arrays):
+    """The hold's ``(from_s, to_s)`` kept in a speech model file's arrays (``closure_span_s``); a file written before
+    the span was learnt keeps ``closure_lead_s``, held from that long before the segment's first frame to it."""
+    if "closure_span_s" in arrays:
+        return tuple(float(value) for value in arrays["closure_span_s"])
+    return -float(arrays["closure_lead_s"]), 0.0
+
+
+def hold_weights(labels, fps, span_s):
     """(T,) float64 in [0, 1]: how much of the closed-lip target each frame of an utterance takes.
 
-    1 from ``lead_s`` before each /p b m/ segment's first frame to that frame, 0.5 on the frame either side of
-    those, 0 elsewhere; ``labels`` (T,) str at ``fps`` frames per second.
+    1 from ``span_s[0]`` to ``span_s[1]`` seconds after each /p b m/ segment's first frame (each rounded towards
+    the segment's first frame to whole frames), 0.5 on the frame either side of those, 0 elsewhere; ``labels``
+    (T,) str at ``fps`` frames per second.
     """
+    def frames(seconds):
+        return int(np.sign(seconds) * np.floor(abs(seconds) * fps + 1e-9))
+
     weights = np.zeros(len(labels))
     for start, _ in bilabial_segments(labels):
-        first = max(start - int(np.floor(lead_s * fps + 1e-9)), 0)
-        weights[first:start + 1] = 1.0
-        for edge in (first - 1, start + 1):
+        first, last = max(start + frames(span_s[0]), 0), min(start + frames(span_s[1]), len(weights) - 1)
+        weights[first:last + 1] = 1.0
+        for edge in (first - 1, last + 1):
             if 0 <= edge < len(weights):
                 weights[edge] = max(weights[edge], 0.5)
     return weights
 
 
-def hold_closures(parameters, labels, fps, target, lead_s):
+def hold_closures(parameters, labels, fps, target, span_s):
     """An utterance's synthesized parameters (T, d) with the closed-lip target (d,) blended in by
-    :func:`hold_weights`; returns (T, d) float64."""
+    :func:`hold_weights` over ``span_s``; returns (T, d) float64."""
     parameters = np.asarray(parameters, np.float64)
-    weights = hold_weights(labels, fps, lead_s)[:, None]
+    weights = hold_weights(labels, fps, span_s)[:, None]
     return parameters + weights * (np.asarray(target, np.float64) - parameters)
 
 
@@ -105,13 +131,13 @@ class HoldingClosures:
     model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.dominance.DominanceModel
     target : (d,) float64
         The closed-lip target (:func:`closed_lips`).
-    lead_s : float
-        How long before each /p b m/ segment's first frame the target is held (:func:`hold_weights`).
+    span_s : (float, float)
+        Where around each /p b m/ segment's first frame the target is held (:func:`hold_weights`).
     """
 
     model: object
     target: np.ndarray
-    lead_s: float
+    span_s: tuple
 
     @property
     def dimensions(self):
@@ -129,12 +155,12 @@ class HoldingClosures:
         """The model's prediction (T, d) for frame phones (T,) str at ``fps`` (default the corpus's), with the
         target held at the closures (:func:`hold_closures`)."""
         fps = self.model.fps if fps is None else fps
-        return hold_closures(self.model.predict(labels, fps, audio), labels, fps, self.target, self.lead_s)
+        return hold_closures(self.model.predict(labels, fps, audio), labels, fps, self.target, self.span_s)
 
 
 def with_held_closures(model, arrays):
-    """``model`` holding the closed-lip target of its speech model file's ``arrays`` (``closure_target`` (d,),
-    ``closure_lead_s``) as :class:`HoldingClosures`; the model itself when the file has none."""
+    """``model`` holding the closed-lip target of its speech model file's ``arrays`` (``closure_target`` (d,), and
+    :func:`file_span_s`) as :class:`HoldingClosures`; the model itself when the file has none."""
     if "closure_target" not in arrays:
         return model
-    return HoldingClosures(model, np.asarray(arrays["closure_target"], np.float64), float(arrays["closure_lead_s"]))
+    return HoldingClosures(model, np.asarray(arrays["closure_target"], np.float64), file_span_s(arrays))

@@ -186,9 +186,10 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     audio : (T, b) float, optional
         The corpus frames' audio features (:func:`corpus_audio_features`): the phone window reads them too.
     gap : (T,) float, optional
-        The corpus frames' tracked inner-lip gap: with it, when a regression (phone window, dominance) is kept, the
-        file also holds the closed-lip target it synthesizes with (`talkmesh.mmm.closures`) as ``closure_target``
-        (d,) and ``closure_lead_s`` (one corpus frame).
+        The corpus frames' tracked inner-lip gap: with it, when a regression (phone window, dominance) is kept and
+        ``settings.hold_closed_lips``, the file also holds the closed-lip target it synthesizes with (`talkmesh.mmm.closures`) as ``closure_target``
+        (d,) and where around each /p b m/ segment's first frame it is held as ``closure_span_s`` (2,) (seconds,
+        `talkmesh.mmm.closures.closure_span_s`).
 
     Returns
     -------
@@ -196,7 +197,8 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         For :func:`talkmesh.mmm.phone_window.read_speech_model`.
     figures : dict
         Those of :func:`train_trajectories`; with other models also ``test_error_<model>`` for each model trained
-        (the choice's units) and ``<model>_chosen`` (1 or 0) for each but the phonemes; with a phone window
+        (the choice's units) and ``<model>_chosen`` (1 or 0) for each but the phonemes, ``test_error_held_closures``
+        where the closed lips are held (the kept model's error with them); with a phone window
         ``trajectory_test_nrmse_phone_window`` (in the trajectories' units) and ``phone_window_ridge``.
     """
     settings = settings or TrajectorySettings()
@@ -238,11 +240,15 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
              + f" on the corpus's test sentences; {chosen} kept")
     if chosen != "phonemes":
         arrays |= models[chosen].to_arrays() | {"model": np.array(chosen)}
-    if gap is not None and chosen != "phonemes":  # a regression: it holds the corpus's closed lips
+    if gap is not None and chosen != "phonemes" and settings.hold_closed_lips:  # a regression: the corpus's closed lips
         target, offsets = closures.closed_lips(parameters, labels, sets["train"], gap)
         if target is not None:
-            arrays |= {"closure_target": target, "closure_lead_s": np.float64(1.0 / fps)}
-            figures |= {"closure_segments": len(offsets),
+            span = closures.closure_span_s(offsets, fps)
+            held = phone_window.sentence_error(closures.HoldingClosures(models[chosen], target, span), parameters,
+                                               labels, sets["test"], sets["train"], projection, audio, takes)
+            log.info(f"closed lips held: {held:.4f} on the corpus's test sentences, {errors[chosen]:.4f} without")
+            arrays |= {"closure_target": target, "closure_span_s": np.array(span)}
+            figures |= {"closure_segments": len(offsets), "test_error_held_closures": held,
                         "closure_before_segment_fraction": float(np.mean(offsets < 0))}
     return arrays, figures | {f"test_error_{name}": error for name, error in errors.items()} \
         | {f"{name}_chosen": float(chosen == name) for name in models if name != "phonemes"}
@@ -337,7 +343,7 @@ def synthesize_mouth(morphable_path, phonemes_path, labels_path, fps, out_path, 
             speech_model, audio_path, len(labels), fps, phonemes_path)), articulation)
         if "closure_target" in arrays:
             parameters = closures.hold_closures(parameters, labels, fps, arrays["closure_target"],
-                                                float(arrays["closure_lead_s"]))
+                                                closures.file_span_s(arrays))
     else:
         phonemes = trajectory.PhonemeModels.from_arrays(arrays, source=str(phonemes_path))
         parameters = trajectory.viseme_lookup(phonemes, model.prototype_parameters(), labels)

@@ -59,7 +59,7 @@ properties:
       speech_trajectory:
         type: object
         additionalProperties: false
-        default: {means_pull: 3, closure_weight: 3, hold_closure_variances: false, model: [phonemes, phone_window, dominance]}
+        default: {means_pull: 3, closure_weight: 3, hold_closure_variances: false, hold_closed_lips: false, model: [phonemes, phone_window, dominance]}
         properties:
           order: {enum: [1, 2]}
           core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
@@ -68,6 +68,7 @@ properties:
           per_dimension_smoothness: {type: boolean}
           train_variances: {type: boolean}
           hold_closure_variances: {type: boolean}
+          hold_closed_lips: {type: boolean}
           iterations: {type: integer, minimum: 0, maximum: 10000}
           variance_pull: {type: number, minimum: 0}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
@@ -158,6 +159,7 @@ properties:
           per_dimension_smoothness: {type: boolean, default: true}
           train_variances: {type: boolean, default: true}
           hold_closure_variances: {type: boolean, default: true}
+          hold_closed_lips: {type: boolean, default: true}
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
