@@ -518,7 +518,8 @@ def test_a_drive_video_whose_first_frames_show_no_face_is_tracked_from_the_first
         with VideoWriter(tmp_path / name, fps=reader.fps, size=reader.size, lossless=True) as writer:
             for frame in frames:
                 writer.write(frame)
-    arguments = {"reference_video": tiny_run / "demo/corpus.mp4", "reference_points_path": tiny_run / "demo/points.json"}
+    arguments = {"reference_video": tiny_run / "demo/corpus.mp4",
+                 "reference_points_path": tiny_run / "demo/points.json"}
     track_video(tmp_path / "faces.mkv", tmp_path / "faces.npz", **arguments)
     with caplog.at_level("WARNING", logger="talkmesh"):
         track_video(tmp_path / "late.mkv", tmp_path / "late.npz", **arguments)

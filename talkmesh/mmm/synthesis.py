@@ -187,9 +187,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         The corpus frames' audio features (:func:`corpus_audio_features`): the phone window reads them too.
     gap : (T,) float, optional
         The corpus frames' tracked inner-lip gap: with it, when a regression (phone window, dominance) is kept and
-        ``settings.hold_closed_lips``, the file also holds the closed-lip target it synthesizes with (`talkmesh.mmm.closures`) as ``closure_target``
-        (d,) and where around each /p b m/ segment's first frame it is held as ``closure_span_s`` (2,) (seconds,
-        `talkmesh.mmm.closures.closure_span_s`).
+        ``settings.hold_closed_lips``, the file also holds the closed-lip target it synthesizes with
+        (`talkmesh.mmm.closures`) as ``closure_target`` (d,), and where around each /p b m/ segment's first frame it
+        is held as ``closure_span_s`` (2,) (seconds, `talkmesh.mmm.closures.closure_span_s`).
 
     Returns
     -------
