@@ -31,7 +31,14 @@ import numpy as np
 
 from talkmesh.core.features import EYE_OUTER_CORNERS, INNER_LIP_LOWER_MIDDLE, INNER_LIP_UPPER_MIDDLE
 from talkmesh.report.metrics import mean_viseme_meshes
-from talkmesh.report.mouth_metrics import MAX_LAG_FRAMES, inner_gap_px, mouth_width_px
+from talkmesh.report.mouth_metrics import (
+    MAX_LAG_FRAMES,
+    closure_and_open_frames,
+    closure_threshold,
+    closures_closed,
+    inner_gap_px,
+    mouth_width_px,
+)
 
 MOVING_WEIGHT_STD = 1e-3  # an example whose weight varies less than this over a sentence is left out of the mean
 
@@ -166,8 +173,6 @@ def mesh_closure_threshold(corpus_weights, corpus_phones, examples, handles, ref
     learnt from the corpus video (:func:`talkmesh.report.mouth_metrics.closure_threshold`; ``_px`` there: mesh
     units here). corpus_weights (C, k) float, corpus_phones (C,) str, examples (k, n, 3); returns that dict.
     """
-    from talkmesh.report.mouth_metrics import closure_and_open_frames, closure_threshold
-
     closed, opened = closure_and_open_frames(corpus_phones)
     gap = handles_inner_gap(blended_handles(corpus_weights, examples, handles, reference))
     return closure_threshold(gap[closed], gap[opened], "the corpus animation's meshes")
@@ -227,8 +232,6 @@ def speech_against_video(speech_weights, speech_fps, speech_phones, video_points
                                                                      handles_inner_gap(animations["drive"][:count]))
         figures["speech_vs_drive_weight_correlation"] = weight_correlation(speech[:count], drive[:count])
     if video_phones is not None and closure_threshold_px is not None:
-        from talkmesh.report.mouth_metrics import closures_closed
-
         threshold = mesh_closure_threshold(corpus_weights, corpus_phones, examples, handles, reference)["threshold_px"]
         figures["mesh_closure_threshold"] = threshold
         for name, vertices in animations.items():
@@ -425,7 +428,6 @@ def detected_closure_thresholds(stabilized_path, labels_path, box):
     """
     from talkmesh.io.textgrid import read_frame_labels
     from talkmesh.io.video import VideoReader, read_frames
-    from talkmesh.report.mouth_metrics import closure_and_open_frames, closure_threshold
 
     closed, opened = closure_and_open_frames(read_frame_labels(labels_path))
     count = min(len(closed), VideoReader(stabilized_path).frame_count)
