@@ -33,12 +33,23 @@ meshik:
     {right_cheek: 0, right_jaw_upper: 0, right_jaw: 0, right_chin: 0, chin: 0, left_chin: 0, left_jaw: 0,
      left_jaw_upper: 0, left_cheek: 0, lip_inner_right_corner: 0, lip_inner_left_corner: 0}
   drive:             # drive videos (a filmed face) override the settings above; synthesized speech keeps them
-    constraint_weight: 0.3   # chosen on the studio's truth; on GRID s1's real 360x288 video 3 with the outer corners was better (presets/grid_s1.yaml)
+    constraint_weight: 0.5   # chosen on the studio's truth; on GRID s1's real 360x288 video 3 with the outer corners was better (presets/grid_s1.yaml)
     weight_bounds: [0, 1]    # and no expression cancels another where the x,y targets cannot see it
     # where the lips meet, out of sight: a video cannot place them; nor the outer corners of an open mouth, mostly
     # placed by the tracker's shape prior (studio seeds 0-5, the drive settings on each corpus's frames against its
-    # truth: lip error mean 0.603 -> 0.545 %, worst 0.848 -> 0.597 %; seeds 0, 3, 4 lose 0.02-0.03, seeds 1, 2, 5 gain 0.03-0.31)
-    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0, lip_outer_right_corner: 0, lip_outer_left_corner: 0}
+    # truth: lip error mean 0.603 -> 0.545 %, worst 0.848 -> 0.597 %; seeds 0, 3, 4 lose 0.02-0.03, seeds 1, 2, 5 gain 0.03-0.31).
+    # The points off the mouth that move with it (lids, brows, nose, cheeks, jaw, chin) guide the solve at a tenth of
+    # the mouth's weight, the rigid ones (eye corners, nose bridge) and the point below the lower lip in full: the
+    # examples move the whole face, and a jaw point tracked on the face's outline or a brow's tracking error pulled
+    # the weights away from what the lips show (studio seeds 0-5, each corpus's frames against its truth, with
+    # constraint_weight 0.5 against 0.3 with every point in full: lip error mean 0.531 -> 0.478 %, lower on all six,
+    # face error 0.107 -> 0.106 %)
+    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0, lip_outer_right_corner: 0, lip_outer_left_corner: 0,
+                    right_eye_top: 0.1, right_eye_bottom: 0.1, left_eye_top: 0.1, left_eye_bottom: 0.1,
+                    right_brow_outer: 0.1, right_brow_middle: 0.1, right_brow_inner: 0.1, left_brow_inner: 0.1,
+                    left_brow_middle: 0.1, left_brow_outer: 0.1, nose_tip: 0.1, nose_right_wing: 0.1, nose_left_wing: 0.1,
+                    right_cheek: 0.1, right_jaw_upper: 0.1, right_jaw: 0.1, right_chin: 0.1, chin: 0.1, left_chin: 0.1,
+                    left_jaw: 0.1, left_jaw_upper: 0.1, left_cheek: 0.1}
   corpus:            # the corpus video's own animation (speech_from: corpus_animation) takes the drive settings, then these
     constraint_weight: 30    # firmer: the trajectory model averages tracking noise out but keeps a soft solve's bias (corpus test sentences: speech lip error 1.205 -> 1.089 %)
     # with its outer corners: the speech model learnt from it errs less on seeds 0-3 (corpus test sentences, lip error
