@@ -44,17 +44,23 @@ meshik:
     # the weights away from what the lips show (studio seeds 0-5, each corpus's frames against its truth, with
     # constraint_weight 0.5 against 0.3 with every point in full: lip error mean 0.531 -> 0.478 %, lower on all six,
     # face error 0.107 -> 0.106 %)
-    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0, lip_outer_right_corner: 0, lip_outer_left_corner: 0,
+    point_weights: &mouth_led
+                   {lip_inner_right_corner: 0, lip_inner_left_corner: 0, lip_outer_right_corner: 0, lip_outer_left_corner: 0,
                     right_eye_top: 0.1, right_eye_bottom: 0.1, left_eye_top: 0.1, left_eye_bottom: 0.1,
                     right_brow_outer: 0.1, right_brow_middle: 0.1, right_brow_inner: 0.1, left_brow_inner: 0.1,
                     left_brow_middle: 0.1, left_brow_outer: 0.1, nose_tip: 0.1, nose_right_wing: 0.1, nose_left_wing: 0.1,
                     right_cheek: 0.1, right_jaw_upper: 0.1, right_jaw: 0.1, right_chin: 0.1, chin: 0.1, left_chin: 0.1,
                     left_jaw: 0.1, left_jaw_upper: 0.1, left_cheek: 0.1}
   corpus:            # the corpus video's own animation (speech_from: corpus_animation) takes the drive settings, then these
-    constraint_weight: 30    # firmer: the trajectory model averages tracking noise out but keeps a soft solve's bias (corpus test sentences: speech lip error 1.205 -> 1.089 %)
-    # with its outer corners: the speech model learnt from it errs less on seeds 0-3 (corpus test sentences, lip error
-    # 1.116 against 1.152 % on seed 0) and more on seeds 4-5
-    point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0}
+    # a little softer than a drive video's, with its outer corners, and the points off the mouth guiding at a tenth as
+    # there: the speech model learnt from it (the dominance model on every studio cell) nearer the truth on each corpus's
+    # own test sentences, studio seeds 0-4 (seed 0 at 90 s, the others at 45 s), speech lip error 0.785, 1.008, 1.135,
+    # 0.841, 1.012 % at constraint_weight 30 with every point in full -> 0.774, 0.615, 0.703, 0.695, 0.683 % (mean
+    # 0.956 -> 0.694; at 0.2: 0.707, at 0.5: 0.702, without the outer corners 0.74-0.79). Chosen when the speech model
+    # was one Gaussian per phoneme, 30 had been better than a soft solve (1.205 -> 1.089 %); GRID s1 keeps 30
+    # (presets/grid_s1.yaml)
+    constraint_weight: 0.3
+    point_weights: {<<: *mouth_led, lip_outer_right_corner: 1, lip_outer_left_corner: 1}
 
 utterances: {}       # name: {audio: path, transcript: text-or-null}; empty uses the demo's held-out sentences
 drive: {}            # name: {video: path, points: path-or-null}

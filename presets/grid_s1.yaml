@@ -191,6 +191,9 @@ meshik:
     constraint_weight: 3
     point_weights: {lip_inner_right_corner: 0, lip_inner_left_corner: 0,  # where the lips meet, out of sight
                     lip_outer_right_corner: 1, lip_outer_left_corner: 1}
+  corpus:  # his corpus animation stays firm (his 20 validation takes, the speech meshes' opening against his, without
+    # the hold: 0.825 at 30, 0.819 at 3, 0.814 at the default 0.3; mouth width 0.633, 0.643, 0.643)
+    constraint_weight: 30
   speech_trajectory:  # the speech meshes hold the corpus animation's closed lips at /p b m/, as the mouth does: on
     # his 20 validation takes, of the 25 closures his lips make, the meshes close 25 held, 18 not; their opening
     # against his 0.831 against 0.823, their mouth width 0.582 against 0.627 (the held pose has his mean closed width)
