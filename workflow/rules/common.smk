@@ -189,7 +189,8 @@ def drive_points(wildcards):
     points = DRIVE[wildcards.name].get("points")
     if points:
         return {"points": points}
-    return {"reference_points": CORPUS_POINTS, "reference_video": CORPUS_VIDEO}
+    return {"reference_points": CORPUS_POINTS, "reference_video": CORPUS_VIDEO,
+            "corpus_info": "results/corpus/info.json", "corpus_track": "results/corpus/track.npz"}
 
 
 def drive_corrections(wildcards):
