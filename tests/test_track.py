@@ -219,44 +219,6 @@ def studio_take(rig):
     return render_take(rig, seed=4, count=40)
 
 
-def test_mouth_likeness_ranks_frames_with_the_mouth_as_open_first(studio_take):
-    from talkmesh.core.features import inner_gap_px
-    from talkmesh.tracking.clips import mouth_likeness
-
-    frames, truth = studio_take
-    gaps = inner_gap_px(truth)
-    query = 20  # the mouth open 13.9 px; frame 0 shut (1.5 px)
-    likeness = mouth_likeness(frames[query], truth[query], frames, truth)
-    assert likeness.shape == (40,) and np.argmax(likeness) == query  # itself, exactly
-    likeness[query - 3:query + 4] = -np.inf
-    assert abs(gaps[np.argmax(likeness)] - gaps[query]) < 2.0  # measured: frame 13, 13.7 px
-    assert likeness[0] < np.median(likeness[np.isfinite(likeness)])
-
-
-def test_first_frame_points_carried_over_from_the_most_alike_corpus_frames_lie_nearer_the_truth(tmp_path, studio_take):
-    from talkmesh.tracking.clips import carry_points_over
-
-    frames, truth = studio_take
-    query = 20
-    corpus = [index for index in range(40) if abs(index - query) > 3]  # the drive frame is not in the corpus
-    video = tmp_path / "corpus.mkv"
-    from talkmesh.io.video import VideoWriter
-    with VideoWriter(video, fps=30, size=(640, 480), lossless=True) as writer:
-        for index in corpus:
-            writer.write(frames[index])
-    (tmp_path / "points.json").write_text(json.dumps(truth[0].tolist()))
-    (tmp_path / "info.json").write_text(json.dumps({"source": str(video), "frame_count": len(corpus)}))
-    np.savez(tmp_path / "track.npz", points=truth[corpus])
-    alone = carry_points_over(video, tmp_path / "points.json", frames[query], "drive.mp4")
-    many = carry_points_over(video, tmp_path / "points.json", frames[query], "drive.mp4",
-                             corpus_info_path=tmp_path / "info.json", corpus_track_path=tmp_path / "track.npz")
-    inner = list(INNER_LIP)
-    error_alone, error_many = (np.linalg.norm(points - truth[query], axis=1) for points in (alone, many))
-    # measured: inner lips 0.40 -> 0.27 px, all points 0.27 -> 0.12 px (true points on the corpus frames)
-    assert error_many[inner].mean() < 0.8 * error_alone[inner].mean()
-    assert error_many.mean() < error_alone.mean()
-
-
 def test_tracks_a_studio_render_within_half_a_pixel_without_drift(studio_take):
     frames, truth = studio_take
     result = tracker.track_points(frames, truth[0])

@@ -1,7 +1,6 @@
 """Tracking a whole clip: a drive video, the corpus video, or the synthesized face of an utterance.
 """
 import dataclasses
-import heapq
 import itertools
 from pathlib import Path
 
@@ -22,19 +21,15 @@ FACE_SEARCH_S = 5.0
 
 
 def track_video(video_path, out_path, points_path=None, reference_video=None, reference_points_path=None,
-                corrections=None, analysis_size=(320, 240), head_motion_path=None, corpus_info_path=None,
-                corpus_track_path=None):
+                corrections=None, analysis_size=(320, 240), head_motion_path=None):
     """Track the 48 points through a video and remove its head motion.
 
     The first frame's points come from ``points_path``, or are carried over from a reference frame whose
     points are known (the corpus's first frame and the user's clicks) by tracking from it to this video's
-    first frame when the two videos have one frame size (the same camera), and with the corpus's info and track
-    (``corpus_info_path``, ``corpus_track_path``) from the corpus frames whose mouths look most alike too
-    (`carry_points_over`), or else are found automatically by the face landmark detector
-    (:func:`talkmesh.tracking.landmarks.initial_points_automatic`). Writes ``out_path`` (npz): ``points (T, 48,
-    2)`` as tracked, ``stabilized_points`` (head motion removed: where each point would be in frame 0's head
-    pose), ``homographies (T, 3, 3)`` at the video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size``
-    (width, height).
+    first frame when the two videos have one frame size (the same camera), or else are found automatically
+    by the face landmark detector (:func:`talkmesh.tracking.landmarks.initial_points_automatic`). Writes ``out_path`` (npz): ``points (T, 48, 2)`` as tracked, ``stabilized_points`` (head
+    motion removed: where each point would be in frame 0's head pose), ``homographies (T, 3, 3)`` at the
+    video's size, ``flags``, ``fb_error_px``, ``fps`` and ``image_size`` (width, height).
 
     ``head_motion_path`` gives the video's head motion when it is known already (the corpus's
     ``head_motion.npz``: ``homographies (T, 3, 3)`` at its ``analysis_size``); otherwise it is estimated.
@@ -49,8 +44,7 @@ def track_video(video_path, out_path, points_path=None, reference_video=None, re
     if points_path is not None:
         initial = load_points(points_path, image_size=reader.size, video=video_path)
     elif reference_video is not None and next(iter(VideoReader(reference_video)))[2].shape == first.shape:
-        initial = carry_points_over(reference_video, reference_points_path, first, video_path, corpus_info_path,
-                                    corpus_track_path)
+        initial = carry_points_over(reference_video, reference_points_path, first, video_path)
     else:
         initial = initial_points_automatic(first, where=f"the drive points of {video_path}")
     if lead:
@@ -167,16 +161,8 @@ def track_corpus(info_path, out_path, points_path, head_motion_path, corrections
                  clip_starts=np.array([clip["start_frame"] for clip in info["clips"]], np.int64))
 
 
-def carry_points_over(reference_video, reference_points_path, frame, video_path, corpus_info_path=None,
-                      corpus_track_path=None):
-    """The reference frame's 48 points moved onto ``frame`` by tracking from one to the other. (48, 2)
-
-    Given the digitized corpus (``corpus_info_path``, its ``info.json``) and its track (``corpus_track_path``),
-    the points are also carried over from the :data:`CARRY_SOURCES` corpus frames whose mouths look most like
-    ``frame``'s (`mouth_likeness`), each with its tracked points, and each point is the median of those
-    estimates and the reference frame's. From the reference frame alone, a mouth open in one and shut in the
-    other can leave the inner lips a pixel or two off, and the tracker keeps that offset through the video.
-    """
+def carry_points_over(reference_video, reference_points_path, frame, video_path):
+    """The reference frame's 48 points moved onto ``frame`` by tracking from one to the other. (48, 2)"""
     if reference_video is None or reference_points_path is None:
         raise InputError(video_path, "has no points for its first frame",
                          "give drive.<name>.points, a JSON file with the 48 points of its first frame")
@@ -186,96 +172,7 @@ def carry_points_over(reference_video, reference_points_path, frame, video_path,
                          f"{reference.shape[0]}, so the corpus points cannot be carried over",
                          "give drive.<name>.points, a JSON file with the 48 points of its first frame")
     points = load_points(reference_points_path, image_size=reference.shape[1::-1], video=reference_video)
-    carried = track_points([reference, frame], points, name=str(video_path)).points[1]
-    if corpus_track_path is None:
-        return carried
-    corpus_points = read_npz(corpus_track_path, "track the corpus again", keys=("points",))["points"]
-    alike = heapq.nlargest(CARRY_SOURCES, scored_frames(frame, carried, _corpus_frames(corpus_info_path),
-                                                       corpus_points), key=lambda scored: scored[1])
-    estimates = [carried]
-    for index, _, image in alike:
-        if index == 0:  # the reference frame, whose points are the user's
-            continue
-        try:
-            estimates.append(track_points([image, frame], corpus_points[index], name=str(video_path)).points[1])
-        except InputError:  # a source frame's points that leave the image or are lost: one estimate fewer
-            continue
-    return np.median(estimates, axis=0)
-
-
-CARRY_SOURCES = 16
-"""Corpus frames a drive video's first-frame points are carried over from, beside the reference frame. Chosen on
-the studio corpus of seed 4 (45 s), 31 of its frames standing in for a drive video's first frame (the frames
-within 15 of each left out), against their truth: the inner lips' error from the reference frame alone 0.94 px
-(worst 2.02); from the one most alike frame 1.13 (its tracked points err too); the median of the reference's and
-the 6, 8, 12, 16 or 24 most alike frames' 0.78, 0.75, 0.71, 0.68 and 0.67 px (worst 1.32, 1.22, 1.17, 1.11, 1.04);
-of 16 frames drawn at random 0.64 (worst 1.69, the outer lips 0.39 px against 0.35)."""
-
-
-def mouth_likeness(frame, points, corpus_frames, corpus_points, margin=0.3):
-    """How much each corpus frame's mouth looks like ``frame``'s: normalized cross-correlation in the mouth's box.
-
-    Parameters
-    ----------
-    frame : (H, W, 3) uint8
-        BGR.
-    points : (48, 2) float64
-        The points on ``frame``, roughly (carried over from the corpus's first frame): where its mouth is.
-    corpus_frames : iterable of (H', W', 3) uint8
-        The corpus's frames, in order.
-    corpus_points : (T, 48, 2) float64
-        Their tracked points.
-    margin : float
-        The mouth's box grown by this share of its size on every side.
-
-    Returns
-    -------
-    (T,) float64
-        In [-1, 1], each corpus frame compared in the mouth's box of ``frame`` brought onto it by the similarity
-        between the two frames' head points; -inf where that similarity cannot be fitted.
-    """
-    likeness = np.full(len(corpus_points), -np.inf)
-    for index, score, _ in scored_frames(frame, points, corpus_frames, corpus_points, margin):
-        likeness[index] = score
-    return likeness
-
-
-def scored_frames(frame, points, corpus_frames, corpus_points, margin=0.3):
-    """`mouth_likeness` one corpus frame at a time: yields ``(index, likeness, corpus frame)``, in order."""
-    import cv2
-
-    from talkmesh.tracking.point_sets import HEAD_POINTS, MOUTH_POINTS
-
-    def gray(image):
-        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(np.float32)
-
-    def normalized(patch):
-        patch = patch - patch.mean()
-        return patch / (np.linalg.norm(patch) + 1e-6)
-
-    mouth, head = list(MOUTH_POINTS), list(HEAD_POINTS)
-    low, high = points[mouth].min(axis=0), points[mouth].max(axis=0)
-    low, high = low - margin * (high - low), high + margin * (high - low)
-    xs, ys = (grid.astype(np.float32) for grid in np.meshgrid(np.arange(low[0], high[0]), np.arange(low[1], high[1])))
-    target = normalized(cv2.remap(gray(frame), xs, ys, cv2.INTER_LINEAR))
-    for index, image in zip(range(len(corpus_points)), corpus_frames):
-        similarity, _ = cv2.estimateAffinePartial2D(points[head].astype(np.float32),
-                                                     corpus_points[index][head].astype(np.float32))
-        if similarity is None:
-            continue
-        mapped_x = similarity[0, 0] * xs + similarity[0, 1] * ys + similarity[0, 2]
-        mapped_y = similarity[1, 0] * xs + similarity[1, 1] * ys + similarity[1, 2]
-        patch = cv2.remap(gray(image), mapped_x.astype(np.float32), mapped_y.astype(np.float32), cv2.INTER_LINEAR)
-        yield index, float((normalized(patch) * target).sum()), image
-
-
-def _corpus_frames(info_path):
-    """The digitized corpus's frames in order, take after take: (H, W, 3) uint8 BGR."""
-    from talkmesh.corpus.digitize import read_info
-
-    info = read_info(info_path)
-    for clip in info.get("clips") or [{"source": info["source"], "frame_count": info["frame_count"]}]:
-        yield from itertools.islice((image for _, _, image in VideoReader(clip["source"])), clip["frame_count"])
+    return track_points([reference, frame], points, name=str(video_path)).points[1]
 
 
 def track_synthesized(face, out_path, points_path, info_path, fps=None, track_size=None):

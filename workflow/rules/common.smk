@@ -189,8 +189,7 @@ def drive_points(wildcards):
     points = DRIVE[wildcards.name].get("points")
     if points:
         return {"points": points}
-    return {"reference_points": CORPUS_POINTS, "reference_video": CORPUS_VIDEO,
-            "corpus_info": "results/corpus/info.json", "corpus_track": "results/corpus/track.npz"}
+    return {"reference_points": CORPUS_POINTS, "reference_video": CORPUS_VIDEO}
 
 
 def drive_corrections(wildcards):

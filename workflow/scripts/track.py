@@ -6,5 +6,4 @@ with job(snakemake.log[0]):
     inputs = snakemake.input
     track_video(inputs.video, snakemake.output[0], points_path=inputs.get("points"),
                 reference_video=inputs.get("reference_video"), reference_points_path=inputs.get("reference_points"),
-                corrections=snakemake.params.corrections, head_motion_path=inputs.get("head_motion"),
-                corpus_info_path=inputs.get("corpus_info"), corpus_track_path=inputs.get("corpus_track"))
+                corrections=snakemake.params.corrections, head_motion_path=inputs.get("head_motion"))
