@@ -9,7 +9,8 @@ from talkmesh.core.errors import InputError
 from talkmesh.core.settings import TrajectorySettings
 from talkmesh.mmm import dominance, phones, synthesis
 from talkmesh.mmm.dominance import fit_dominance
-from talkmesh.mmm.phone_window import candidates, fit_phone_window, read_speech_model, sentence_error
+from talkmesh.mmm.phone_window import (
+    CorrectedDominance, candidates, fit_phone_window, read_speech_model, sentence_error)
 
 FPS = 25.0
 # a closure that holds against its neighbours, and weak alveolars that take the shape of what surrounds them
@@ -72,6 +73,36 @@ def test_a_list_of_models_keeps_the_nearest_and_the_file_synthesizes_with_it(tmp
     chosen, _ = synthesis.train_speech_model(parameters, labels, TrajectorySettings(model="auto", iterations=20),
                                              fps=FPS)
     assert str(chosen["model"]) in ("phonemes", "phone_window")
+
+
+def test_the_dominance_model_corrected_by_a_window_learns_what_the_blend_cannot_say(tmp_path):
+    assert candidates(["phonemes", "dominance_window"]) == ("phonemes", "dominance", "dominance_window")
+    labels, parameters = coarticulated_corpus(seed=5, sentences=60)
+    # the second dimension also rises in the frames just before an /IY/: it depends on which phone comes next,
+    # not on how strongly it holds the mouth, which no dominance function says
+    upcoming = np.zeros(len(labels))
+    for _, start, _ in (run for run in phones.segments(labels) if run[0] == "IY"):
+        upcoming[max(start - 3, 0):start] = 0.4
+    parameters[:, 1] += upcoming
+    settings = TrajectorySettings(model=["phonemes", "dominance_window"], iterations=20)
+    arrays, figures = synthesis.train_speech_model(parameters, labels, settings, fps=FPS)
+    assert str(arrays["model"]) == "dominance_window" and figures["dominance_window_chosen"] == 1.0, figures
+    # measured 0.131 against 0.199
+    assert figures["test_error_dominance_window"] < 0.8 * figures["test_error_dominance"], figures
+    np.savez(tmp_path / "model.npz", **arrays)
+    with np.load(tmp_path / "model.npz") as stored:
+        model = read_speech_model(stored, tmp_path / "model.npz")
+    assert isinstance(model, CorrectedDominance) and model.dimensions == 2 and not model.reads_audio
+    _, sets = phones.corpus_split(labels)
+    a, b = sets["test"][0]
+    lo, hi = phones.whole_runs(labels, a, b)
+    np.testing.assert_allclose(model.predict(labels[lo:hi]),
+                               model.dominance.predict(labels[lo:hi]) + model.correction.predict(labels[lo:hi]))
+    assert np.abs(model.predict(labels[lo:hi])[a - lo:b - lo] - parameters[a:b]).max() < 0.3
+    # where the dominance functions say it all, the tuned ridge keeps the correction from adding noise
+    labels, parameters = coarticulated_corpus(seed=5, sentences=60)
+    _, figures = synthesis.train_speech_model(parameters, labels, settings, fps=FPS)
+    assert figures["test_error_dominance_window"] < 1.05 * figures["test_error_dominance"], figures  # 0.0241, 0.0241
 
 
 def test_a_phone_the_corpus_never_showed_takes_one_of_its_class(caplog):

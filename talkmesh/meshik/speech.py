@@ -57,7 +57,8 @@ def read_speech_model(arrays, where):
     Returns
     -------
     talkmesh.mmm.phone_window.PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel,
-    talkmesh.mmm.trajectory.PhonemeModels or talkmesh.mmm.closures.HoldingClosures
+    talkmesh.mmm.phone_window.CorrectedDominance, talkmesh.mmm.trajectory.PhonemeModels or
+    talkmesh.mmm.closures.HoldingClosures
         A regression trained with the corpus's closed lips holds them at every /p b m/.
     """
     return closures.with_held_closures(phone_window.read_speech_model(arrays, where), arrays)

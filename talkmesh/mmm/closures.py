@@ -124,11 +124,12 @@ def hold_closures(parameters, labels, fps, target, span_s):
 
 @dataclasses.dataclass
 class HoldingClosures:
-    """A regression (phone window or dominance model) whose every prediction holds the corpus's closed lips.
+    """A regression (phone window, dominance model, corrected or not) whose every prediction holds the corpus's
+    closed lips.
 
     Attributes
     ----------
-    model : talkmesh.mmm.phone_window.PhoneWindowModel or talkmesh.mmm.dominance.DominanceModel
+    model : talkmesh.mmm.phone_window.PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel or CorrectedDominance
     target : (d,) float64
         The closed-lip target (:func:`closed_lips`).
     span_s : (float, float)

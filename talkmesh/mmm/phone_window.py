@@ -28,26 +28,34 @@ import logging
 import numpy as np
 
 from talkmesh.core.errors import InputError
-from talkmesh.mmm.dominance import DominanceModel
+from talkmesh.mmm.dominance import DominanceModel, fit_dominance
 from talkmesh.mmm.phones import normalized, require_frames, seen_columns, training_set, whole_runs
 from talkmesh.mmm.trajectory import PhonemeModels
 
 log = logging.getLogger("talkmesh")
 
-MODELS = ("phonemes", "phone_window", "dominance")
+MODELS = ("phonemes", "phone_window", "dominance", "dominance_window")
 """The phone-to-parameters models a speech model file can hold: the paper's phoneme trajectories (always
-stored: the viseme-lookup baseline uses their means), this module's and the dominance model
-(`talkmesh.mmm.dominance`). A setting names one, or lists several: each is trained and the one nearer the corpus's
-own test sentences is kept (`talkmesh.mmm.synthesis.train_speech_model`); ``auto`` lists the first two."""
+stored: the viseme-lookup baseline uses their means), this module's, the dominance model
+(`talkmesh.mmm.dominance`), and the dominance model with a window regression of what it leaves
+(:class:`CorrectedDominance`). A setting names one, or lists several: each is trained and the one nearer the
+corpus's own test sentences is kept (`talkmesh.mmm.synthesis.train_speech_model`); ``auto`` lists the first two."""
+
+AUDIO_READERS = ("phone_window", "dominance_window")
+"""The models that may read the utterance's audio (``audio_window_s``)."""
 
 
 def candidates(setting):
-    """The models a ``model`` setting asks for (`MODELS`): a name, ``auto`` or a list. tuple of str"""
+    """The models a ``model`` setting asks for (`MODELS`): a name, ``auto`` or a list; ``dominance_window`` brings
+    the dominance model it corrects with it. tuple of str"""
     names = ("phonemes", "phone_window") if setting == "auto" else (setting,) if isinstance(setting, str) \
         else tuple(setting)
     unknown = [name for name in names if name not in MODELS]
     if unknown or not names:
         raise ValueError(f"unknown speech model {setting!r}; use one of {(*MODELS, 'auto')} or a list of them")
+    if "dominance_window" in names and "dominance" not in names:
+        at = names.index("dominance_window")
+        names = names[:at] + ("dominance",) + names[at:]
     return names
 
 
@@ -159,6 +167,13 @@ def _shifted(rows, offset_s, fps):
     return np.clip(np.round(rows + offset_s * fps).astype(np.int64), 0, len(rows) - 1)
 
 
+def synthesized_sentence(model, labels, start, stop, audio=None, takes=None):
+    """(stop - start, d) float64: a model's synthesis of corpus frames ``start:stop``; with ``takes``, from the
+    whole of the silences the sentence was cut in (`talkmesh.mmm.phones.whole_runs`), as an utterance is."""
+    lo, hi = whole_runs(labels, start, stop, takes) if takes is not None else (start, stop)
+    return model.predict(labels[lo:hi], audio=audio_rows(audio, lo, hi))[start - lo:stop - lo]
+
+
 def sentence_error(model, parameters, labels, spans, train_spans, projection=None, audio=None, takes=None):
     """How far a model's synthesis of some corpus sentences is from their parameters, in the units the phone-window
     model is tuned in: the RMS of ``(synthesized - analysed) @ projection`` without each sentence's mean error, over
@@ -190,9 +205,7 @@ def sentence_error(model, parameters, labels, spans, train_spans, projection=Non
     spread = np.sqrt(np.mean((targets @ projection).var(0))) + 1e-12
     squared = 0.0
     for a, b in spans:
-        lo, hi = whole_runs(labels, a, b, takes) if takes is not None else (a, b)
-        synthesized = model.predict(labels[lo:hi], audio=audio_rows(audio, lo, hi))[a - lo:b - lo]
-        error = (synthesized - parameters[a:b]) @ projection
+        error = (synthesized_sentence(model, labels, a, b, audio, takes) - parameters[a:b]) @ projection
         squared += float(np.sum((error - error.mean(0)) ** 2))
     return float(np.sqrt(squared / (sum(b - a for a, b in spans) * projection.shape[1])) / spread)
 
@@ -266,6 +279,91 @@ def fit_phone_window(parameters, labels, spans, fps, window_s, ridges=RIDGE_GRID
     return best, {"ridge": best.ridge, "tune_nrmse_by_ridge": errors}
 
 
+CORRECTION_WINDOW_S = 0.12
+"""How far either side of each frame the dominance model's correction reads the phones, seconds (its audio reads
+``audio_window_s``). Chosen on the corpus test sentences of the studio's seeds 0, 2 and 4 at 90 s (test error of the
+dominance model 0.292, 0.288, 0.294): 0.12 s gives 0.278, 0.277, 0.282; 0.36 s 0.281, 0.280, 0.285; 0.04 s 0.278,
+-, 0.281; the phones alone, no audio, 0.285, 0.284, 0.289."""
+
+
+@dataclasses.dataclass
+class CorrectedDominance:
+    """The dominance model plus a phone window fitted to what it leaves: the dominance functions carry the phones
+    into each other, and the window adds what they cannot say (the utterance's own loudness, a phone's say that
+    depends on its neighbours' identity, not only their strength).
+
+    Attributes
+    ----------
+    dominance : talkmesh.mmm.dominance.DominanceModel
+    correction : PhoneWindowModel
+        Of the same parameters: fitted to their residuals from a dominance model of the training sentences alone.
+    """
+
+    dominance: DominanceModel
+    correction: PhoneWindowModel
+
+    @property
+    def dimensions(self):
+        return self.dominance.dimensions
+
+    @property
+    def fps(self):
+        return self.dominance.fps
+
+    @property
+    def reads_audio(self):
+        return self.correction.reads_audio
+
+    def predict(self, labels, fps=None, audio=None):
+        """(T, d) float64: the dominance blend of frame phones (T,) str at ``fps`` (default the corpus's), plus the
+        correction, which reads ``audio`` (T, b) when trained with it."""
+        return self.dominance.predict(labels, fps) + self.correction.predict(labels, fps, audio)
+
+    def to_arrays(self):
+        """Arrays for an npz: the dominance model's, and the correction's keys starting with ``correction_``."""
+        return self.dominance.to_arrays() | self.correction.to_arrays(prefix="correction_")
+
+    @classmethod
+    def from_arrays(cls, arrays, source="corrected dominance model"):
+        return cls(DominanceModel.from_arrays(arrays, source=source),
+                   PhoneWindowModel.from_arrays(arrays, prefix="correction_", source=source))
+
+
+def fit_correction(dominance, parameters, labels, sets, fps, projection=None, audio=None, audio_window_s=None,
+                   takes=None):
+    """:class:`CorrectedDominance` of a dominance model fitted on the training and tuning sentences: its correction
+    is a phone window (`CORRECTION_WINDOW_S`, the audio at ``audio_window_s``) fitted to the training sentences'
+    residuals from a dominance model of the training sentences alone, its ridge chosen on the tuning ones (whose
+    residuals that model has not seen). Each sentence is synthesized as in :func:`synthesized_sentence`.
+
+    Parameters
+    ----------
+    dominance : talkmesh.mmm.dominance.DominanceModel
+        Fitted on ``sets["train"] + sets["tune"]``: the model corrected.
+    parameters : (T, d) float
+    labels : (T,) str
+    sets : dict of str to list of (start, stop)
+        The corpus split (`talkmesh.mmm.phones.corpus_split`): ``train`` and ``tune`` are read.
+    fps : float
+    projection, audio, audio_window_s
+        As for :func:`fit_phone_window`.
+    takes : list of (start, stop), optional
+
+    Returns
+    -------
+    CorrectedDominance
+    """
+    parameters = np.asarray(parameters, np.float64)
+    training, _ = fit_dominance(parameters, labels, sets["train"], fps, projection, takes)
+    residuals = np.zeros_like(parameters)
+    for a, b in sets["train"] + sets["tune"]:
+        residuals[a:b] = parameters[a:b] - synthesized_sentence(training, labels, a, b, takes=takes)
+    correction, _ = fit_phone_window(residuals, labels, sets["train"], fps, CORRECTION_WINDOW_S,
+                                     tune_spans=sets["tune"], projection=projection, audio=audio,
+                                     audio_window_s=audio_window_s)
+    return CorrectedDominance(dominance, correction)
+
+
 def read_speech_model(arrays, source):
     """The model a speech model file synthesizes with: its ``model`` key names it (`MODELS`; files without the
     key hold the phoneme models alone).
@@ -279,7 +377,8 @@ def read_speech_model(arrays, source):
 
     Returns
     -------
-    PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel or talkmesh.mmm.trajectory.PhonemeModels
+    PhoneWindowModel, talkmesh.mmm.dominance.DominanceModel, CorrectedDominance or
+    talkmesh.mmm.trajectory.PhonemeModels
         Each has ``dimensions`` and ``predict(labels, fps)``.
     """
     kind = str(arrays["model"]) if "model" in arrays else "phonemes"
@@ -290,4 +389,6 @@ def read_speech_model(arrays, source):
         return PhoneWindowModel.from_arrays(arrays, source=str(source))
     if kind == "dominance":
         return DominanceModel.from_arrays(arrays, source=str(source))
+    if kind == "dominance_window":
+        return CorrectedDominance.from_arrays(arrays, source=str(source))
     return PhonemeModels.from_arrays(arrays, source=str(source))

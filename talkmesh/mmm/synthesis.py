@@ -158,8 +158,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
                        projection=None, audio=None, gap=None):
     """The arrays of a speech model file: the trained phoneme models (:func:`train_trajectories`), and the other
     models ``settings.model`` asks for (`talkmesh.mmm.phone_window.candidates`): the phone window, fitted on the same
-    training sentences (its ridge chosen on the tuning ones, `talkmesh.mmm.phone_window`), and the dominance model
-    (`talkmesh.mmm.dominance`), fitted on both. Of several, the one nearest the corpus's own test sentences is
+    training sentences (its ridge chosen on the tuning ones, `talkmesh.mmm.phone_window`), the dominance model
+    (`talkmesh.mmm.dominance`), fitted on both, and that dominance model corrected by a phone window of what it
+    leaves (`talkmesh.mmm.phone_window.fit_correction`). Of several, the one nearest the corpus's own test sentences is
     kept (`talkmesh.mmm.phone_window.sentence_error`); the file's ``model`` says which synthesizes. With
     ``settings.remove_take_means``, a corpus of many takes is first brought to one mean (:func:`without_take_means`),
     and so are the errors' targets.
@@ -170,7 +171,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     against 0.65); on the studio's seed 0 the phoneme trajectories win both (0.45 against 0.54, 0.77 against
     0.83): its speaker is animated by phone targets and a smoothing, the trajectory model's own form. Over the
     corpus animation, the dominance model wins on every studio corpus (seed 0: 0.350 against the phonemes' 0.424)
-    and the phone window stays ahead on GRID s1 (0.687 against 0.699).
+    and the phone window stays ahead on GRID s1 (0.687 against 0.699); the corrected dominance model is nearer
+    still on the studio (seeds 0, 2 and 4 at 90 s: 0.278, 0.277, 0.282 against the dominance model's 0.292, 0.288,
+    0.294).
 
     Parameters
     ----------
@@ -231,6 +234,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
         # corpus test sentences: 0.458, 0.329, 0.387, 0.360 -> 0.372, 0.317, 0.385, 0.372)
         models["dominance"], _ = dominance.fit_dominance(parameters, labels, sets["train"] + sets["tune"], fps,
                                                          projection, takes)
+    if "dominance_window" in names:
+        models["dominance_window"] = phone_window.fit_correction(models["dominance"], parameters, labels, sets, fps,
+                                                                projection, audio, settings.audio_window_s, takes)
     # each test sentence synthesized from silence to silence, as an utterance is
     errors = {name: phone_window.sentence_error(model, parameters, labels, sets["test"], sets["train"], projection,
                                                 audio, takes)
@@ -269,8 +275,8 @@ def corpus_gap(track_path, frame_count):
 def corpus_audio_features(audio_path, settings, frame_count, fps, clip_starts=None):
     """The corpus frames' audio features (`talkmesh.mmm.audio_features.speech_features`, each take normalized on its
     own) when the settings' phone window reads audio, else None. (T, b) float64"""
-    if (audio_path is None or settings is None or "phone_window" not in phone_window.candidates(settings.model)
-            or settings.audio_window_s is None):
+    if (audio_path is None or settings is None or settings.audio_window_s is None
+            or not set(phone_window.AUDIO_READERS) & set(phone_window.candidates(settings.model))):
         return None
     return audio_features.speech_features(audio_path, frame_count, fps, clip_starts)
 

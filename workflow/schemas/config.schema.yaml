@@ -59,7 +59,7 @@ properties:
       speech_trajectory:
         type: object
         additionalProperties: false
-        default: {means_pull: 3, closure_weight: 3, hold_closure_variances: false, hold_closed_lips: false, model: [phonemes, phone_window, dominance]}
+        default: {means_pull: 3, closure_weight: 3, hold_closure_variances: false, hold_closed_lips: false, model: [phonemes, phone_window, dominance, dominance_window]}
         properties:
           order: {enum: [1, 2]}
           core_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
@@ -72,7 +72,7 @@ properties:
           iterations: {type: integer, minimum: 0, maximum: 10000}
           variance_pull: {type: number, minimum: 0}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0}
-          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance]}}]}
+          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance, dominance_window]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance, dominance_window]}}]}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2}
           remove_take_means: {type: boolean}
           audio_window_s: {type: ["number", "null"], minimum: 0, maximum: 1}
@@ -163,7 +163,7 @@ properties:
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
-          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance]}}], default: auto}
+          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance, dominance_window]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance, dominance_window]}}], default: auto}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
           remove_take_means: {type: boolean, default: true}
           audio_window_s: {type: ["number", "null"], minimum: 0, maximum: 1, default: 0.08}
