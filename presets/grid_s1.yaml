@@ -198,6 +198,10 @@ meshik:
     # his 20 validation takes, of the 25 closures his lips make, the meshes close 25 held, 18 not; their opening
     # against his 0.831 against 0.823, their mouth width 0.582 against 0.627 (the held pose has his mean closed width)
     hold_closed_lips: true
+    # not the corrected dominance model: his corpus test sentences prefer it by a hair (0.655 against the phone
+    # window's 0.660), his 19 validation takes do not (the speech meshes' opening against his 0.821 against 0.828;
+    # width 0.622 against 0.585), so the phone window stays his
+    model: [phonemes, phone_window, dominance]
 
 stabilize:
   size: [360, 288]   # GRID's own frame size: 5:4, not the default 4:3
