@@ -229,17 +229,21 @@ def test_implausible_motions_are_told_from_a_head_s():
     assert np.allclose(scale, [0.4, 1.0]) and anisotropy[0] == pytest.approx(1.0) and anisotropy[1] > 1.4
 
 
-def test_each_take_is_registered_to_the_reference_afresh():
+def take_pair():
+    """Two takes of five frames of the same face, (10,) frames and their truths (10, 3, 3): in the second the head
+    is elsewhere (12 px, 1.5 % larger) and a little brighter, its first frame moved by a similarity alone."""
     first, first_truths = synthetic_sequence(seed=12, frame_count=5)
-    # a second take of the same face: the head elsewhere (12 px, 1.5 % larger), a little brighter
     offset = np.array([[1.015, 0, 12.0 - 0.015 * SIZE[0] / 2], [0, 1.015, -7.0 - 0.015 * SIZE[1] / 2], [0, 0, 1.0]])
-    second_truths = np.array([truth @ offset for truth in first_truths])  # its first frame: the offset alone
+    second_truths = np.array([truth @ offset for truth in first_truths])
     texture = textured_image(12)
     second = [np.clip(cv2.warpPerspective(texture, truth, SIZE, flags=cv2.INTER_CUBIC,
                                           borderMode=cv2.BORDER_REFLECT).astype(int) + 6, 0, 255).astype(np.uint8)
               for truth in second_truths]
-    frames = list(first) + second
-    truths = np.concatenate([first_truths, second_truths])
+    return list(first) + second, np.concatenate([first_truths, second_truths])
+
+
+def test_each_take_is_registered_to_the_reference_afresh():
+    frames, truths = take_pair()
     motion = stabilize.estimate_head_motion(iter(frames), rigid_mask(), clip_starts=[0, 5])
     assert not motion.diverged.any()
     # the second take's first frame by a similarity (the truth there is one), the rest by homographies
@@ -248,6 +252,32 @@ def test_each_take_is_registered_to_the_reference_afresh():
     jitter = stabilize.frame_to_frame_jitter_px([stabilize.stabilize_frame(frame, homography) for frame, homography
                                                  in zip(frames, motion.homographies)], rigid_mask(), [0, 5])
     assert len(jitter) == 8 and jitter.max() < 0.1  # no step across the two takes
+
+
+def test_a_take_that_starts_grey_is_anchored_at_its_first_frame_with_texture():
+    """A video decoded from mid-stream starts with grey frames (GRID's lrarzn): they cannot anchor the take."""
+    frames, truths = take_pair()
+    grey = np.full_like(frames[0], 128)
+    frames = frames[:5] + [grey, grey] + frames[5:]
+    truths = np.concatenate([truths[:5], truths[4:5], truths[4:5], truths[5:]])
+    motion = stabilize.estimate_head_motion(iter(frames), rigid_mask(), clip_starts=[0, 5])
+    assert list(np.flatnonzero(motion.diverged)) == [5, 6]
+    assert np.allclose(motion.homographies[6], motion.homographies[4])  # the previous frame's motion kept
+    good = [0, 1, 2, 3, 4, 7, 8, 9, 10, 11]
+    errors = homography_fit.corner_error_px(motion.homographies[good], truths[good], SIZE, box=(45, 30, 274, 209))
+    assert errors.max() < 0.15, errors
+
+
+def test_a_take_anchored_on_a_wrong_frame_is_anchored_again():
+    """Another scene as a take's first frame: its frames diverge against it, and the take is anchored anew."""
+    frames, truths = take_pair()
+    frames = frames[:5] + [textured_image(99)] + frames[5:]
+    truths = np.concatenate([truths[:5], truths[4:5], truths[5:]])
+    motion = stabilize.estimate_head_motion(iter(frames), rigid_mask(), clip_starts=[0, 5])
+    assert list(np.flatnonzero(motion.diverged)) == [6, 7, 9]  # 3 of the take's 5 frames: frame 10 anchors it
+    errors = homography_fit.corner_error_px(motion.homographies, truths, SIZE, box=(45, 30, 274, 209))
+    assert errors[:5].max() < 0.1 and errors[10] < 1.0, errors  # frame 10 anchors by a similarity, truth is not one
+    assert errors[8] > 5.0  # before, chained on the wrong anchor
 
 
 def test_empty_video_raises_input_error():

@@ -34,7 +34,12 @@ Every estimate is checked as it is made (`plausible_homography`): a scale or she
 perspective that folds the face plane, or a face plane thrown out of the picture stops that frame's rounds
 at once, so no implausible homography is ever warped with or chained on; so does a residual that grows far
 beyond the take's recent ones. Such a frame is registered again from its take's start, and if that fails
-too it keeps the previous frame's motion and is counted as diverged (``HeadMotion.diverged``).
+too it keeps the previous frame's motion and is counted as diverged (``HeadMotion.diverged``). A frame that
+cannot anchor its take (no face where the reference has one, no texture in the head mask: a video decoded from
+mid-stream starts grey, then shows blocks) is counted as diverged too, and the take is anchored at its next frame;
+so is a take whose frames diverged on 3 of the last 5 since its anchor (GRID's lrarzn, used as a test sentence:
+a face found among the blocks of its fifth frame, 70 of its 75 frames diverged against it; anchored again at
+its 13th, 9 diverged, all before it).
 """
 from collections import namedtuple
 
@@ -82,6 +87,11 @@ RESIDUAL_GROWTH = 3.0
 RESIDUAL_MARGIN_GREY = 4.0
 """A frame whose residual exceeds ``RESIDUAL_GROWTH`` times the median of its take's last frames, plus
 ``RESIDUAL_MARGIN_GREY`` grey levels, is registered again afresh (the demo corpus's frames stay within 1.6x)."""
+
+REANCHOR_AFTER = (3, 5)
+"""A take whose fit diverged on 3 of its last 5 frames since its anchor is anchored again, at its next frame that
+can anchor it (its anchor was wrong: a video decoded from mid-stream shows a face among blocks in its first
+frames)."""
 
 
 def plausible_homography(homography, box_corners, size):
@@ -311,7 +321,8 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
     source : str, optional
         The video's name, for progress reports and error messages.
     clip_starts : sequence of int, optional
-        First frame of each take of a corpus of many: each is registered to the reference afresh.
+        First frame of each take of a corpus of many: each is registered to the reference afresh (at its first
+        frame that can anchor it).
 
     Returns
     -------
@@ -333,31 +344,38 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
     starts = {int(start) for start in (() if clip_starts is None else clip_starts)} - {0}
     homographies, residuals, iterations, diverged = [np.eye(3)], [0.0], [0], [False]
     take_residuals = []  # the accepted residuals of the current take, for the growth check
+    take_diverged = []  # whether each of the current take's frames since its anchor diverged
+    anchoring = False  # a take whose first frames could not anchor it: its next frame is tried
     progress = Progress(f"stabilize {source or ''}".strip(), total=frame_count or 0)
     progress.update()
     for index, frame in enumerate(frames, start=1):
         color = _resize(frame, analysis_size)
         gray = _gray(color)
-        if index in starts:
+        if index in starts or anchoring:
             # A new take: its first frame registered to the reference afresh by a similarity, the one taking
             # the reference's face box onto its own (without faces: fitted to DIS flow), then its frames against
             # that frame brought into the reference's coordinates, which shares their light and expression.
+            # A frame that cannot anchor the take (no face where the reference has one, an implausible fit, no
+            # texture in the head mask: a video decoded from mid-stream starts grey) keeps the previous frame's
+            # motion, marked diverged, and the take is anchored at the next frame that can.
             face = None if reference_face is None else detect_face(color)
             if face is not None:
-                anchor, rounds = _box_similarity(reference_face, face), 0
-                if not plausible_homography(anchor, reference_estimator.box_corners, reference_estimator.size):
-                    anchor = None
+                candidate, rounds = _box_similarity(reference_face, face), 0
+                if not plausible_homography(candidate, reference_estimator.box_corners, reference_estimator.size):
+                    candidate = None
+            elif reference_face is None:
+                candidate, rounds = reference_estimator.register_take(gray, np.eye(3))
             else:
-                anchor, rounds = reference_estimator.register_take(gray, np.eye(3))
-            failed = anchor is None
-            anchor = np.eye(3) if failed else anchor
-            estimator = _MotionEstimator(_gray(stabilize_frame(gray, anchor, interpolation=cv2.INTER_CUBIC)), mask,
-                                         method, step_px, robust)
-            take_residuals = []
-            homographies.append(anchor)
+                candidate, rounds = None, 0
+            take_estimator = None if candidate is None else _MotionEstimator(
+                _gray(stabilize_frame(gray, candidate, interpolation=cv2.INTER_CUBIC)), mask, method, step_px, robust)
+            anchoring = take_estimator is None or not take_estimator.textured
+            if not anchoring:
+                anchor, estimator, take_residuals, take_diverged = candidate, take_estimator, [], []
+            homographies.append(homographies[-1] if anchoring else anchor)
             residuals.append(0.0)
             iterations.append(rounds)
-            diverged.append(failed)
+            diverged.append(anchoring)
             progress.update()
             continue
         homography, residual, rounds = estimator.estimate(gray, homographies[-1], max_iterations, tolerance_px)
@@ -376,6 +394,8 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
             residual = estimator.residual(gray, homography)
         else:
             take_residuals.append(residual)
+        take_diverged.append(failed)
+        anchoring = sum(take_diverged[-REANCHOR_AFTER[1]:]) >= REANCHOR_AFTER[0]
         homographies.append(homography)
         residuals.append(residual)
         iterations.append(rounds)
@@ -420,6 +440,7 @@ class _MotionEstimator:
         self.box_corners = np.array([[cols.min(), rows.min()], [cols.max(), rows.min()],
                                      [cols.max(), rows.max()], [cols.min(), rows.max()]], dtype=np.float64)
         self.size = (reference.shape[1], reference.shape[0])
+        self.textured = bool(self.weights.sum() > 0)  # False: a flat reference (a grey frame), nothing to match
 
     @staticmethod
     def _texture_weights(image):
