@@ -109,7 +109,9 @@ class TrajectorySettings:
     iterations: int = 100
     variance_pull: float = 0.01
     means_pull: float | None = None
-    model: str | list = "auto"   # a model of talkmesh.mmm.phone_window.MODELS, "auto", or a list to choose among
+    # a model of talkmesh.mmm.phone_window.MODELS, "auto", or a list to choose among
+    model: str | list = dataclasses.field(
+        default_factory=lambda: ["phonemes", "phone_window", "dominance", "dominance_window"])
     window_s: float = 0.36
     remove_take_means: bool = True
     audio_window_s: float | None = 0.08

@@ -173,7 +173,9 @@ def train_speech_model(parameters, labels, settings=None, shared_scale=False, cl
     corpus animation, the dominance model wins on every studio corpus (seed 0: 0.350 against the phonemes' 0.424)
     and the phone window stays ahead on GRID s1 (0.687 against 0.699); the corrected dominance model is nearer
     still on the studio (seeds 0, 2 and 4 at 90 s: 0.278, 0.277, 0.282 against the dominance model's 0.292, 0.288,
-    0.294).
+    0.294). Over the MMM parameters, offered all four, every studio corpus at 90 s keeps the corrected dominance
+    model (seed 0: 0.744 against the phonemes' 0.767, the dominance model's 0.747, the phone window's 0.815), and
+    so does GRID s1's, by a hair (0.733 against the phone window's 0.734).
 
     Parameters
     ----------

@@ -163,7 +163,7 @@ properties:
           iterations: {type: integer, minimum: 0, maximum: 10000, default: 100}
           variance_pull: {type: number, minimum: 0, default: 0.01}
           means_pull: {type: ["number", "null"], exclusiveMinimum: 0, default: null}
-          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance, dominance_window]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance, dominance_window]}}], default: auto}
+          model: {oneOf: [{enum: [auto, phonemes, phone_window, dominance, dominance_window]}, {type: array, minItems: 1, uniqueItems: true, items: {enum: [phonemes, phone_window, dominance, dominance_window]}}], default: [phonemes, phone_window, dominance, dominance_window]}
           window_s: {type: number, exclusiveMinimum: 0, maximum: 2, default: 0.36}
           remove_take_means: {type: boolean, default: true}
           audio_window_s: {type: ["number", "null"], minimum: 0, maximum: 1, default: 0.08}
