@@ -216,6 +216,19 @@ def test_a_diverging_fit_is_detected_and_not_chained_on():
     assert errors.max() < 0.1, errors
 
 
+def test_a_single_video_is_never_anchored_anew_after_diverging_frames():
+    """Three frames in a row of another scene (a hand before the face): the frames after are fitted against the
+    reference again, not against one of theirs registered by a similarity."""
+    frames, truths = synthetic_sequence(seed=11, frame_count=10)
+    frames = frames.copy()
+    frames[3:6] = [textured_image(99), textured_image(98), textured_image(97)]
+    motion = stabilize.estimate_head_motion(iter(frames), rigid_mask())
+    assert list(np.flatnonzero(motion.diverged)) == [3, 4, 5]
+    good = [0, 1, 2, 6, 7, 8, 9]
+    errors = homography_fit.corner_error_px(motion.homographies[good], truths[good], SIZE)
+    assert errors.max() < 0.1, errors
+
+
 def test_implausible_motions_are_told_from_a_head_s():
     box = np.array([[45, 30], [274, 30], [274, 209], [45, 209]], float)
     rng = np.random.default_rng(3)

@@ -89,9 +89,9 @@ RESIDUAL_MARGIN_GREY = 4.0
 ``RESIDUAL_MARGIN_GREY`` grey levels, is registered again afresh (the demo corpus's frames stay within 1.6x)."""
 
 REANCHOR_AFTER = (3, 5)
-"""A take whose fit diverged on 3 of its last 5 frames since its anchor is anchored again, at its next frame that
-can anchor it (its anchor was wrong: a video decoded from mid-stream shows a face among blocks in its first
-frames)."""
+"""A take (but the first, whose anchor is the reference itself) whose fit diverged on 3 of its last 5 frames since
+its anchor is anchored again, at its next frame that can anchor it (its anchor was wrong: a video decoded from
+mid-stream shows a face among blocks in its first frames)."""
 
 
 def plausible_homography(homography, box_corners, size):
@@ -346,6 +346,7 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
     take_residuals = []  # the accepted residuals of the current take, for the growth check
     take_diverged = []  # whether each of the current take's frames since its anchor diverged
     anchoring = False  # a take whose first frames could not anchor it: its next frame is tried
+    anchor_frame = 0  # the frame that anchors the current take (0: the reference)
     progress = Progress(f"stabilize {source or ''}".strip(), total=frame_count or 0)
     progress.update()
     for index, frame in enumerate(frames, start=1):
@@ -372,6 +373,7 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
             anchoring = take_estimator is None or not take_estimator.textured
             if not anchoring:
                 anchor, estimator, take_residuals, take_diverged = candidate, take_estimator, [], []
+                anchor_frame = index
             homographies.append(homographies[-1] if anchoring else anchor)
             residuals.append(0.0)
             iterations.append(rounds)
@@ -395,7 +397,8 @@ def estimate_head_motion(frames, mask=None, analysis_size=ANALYSIS_SIZE, method=
         else:
             take_residuals.append(residual)
         take_diverged.append(failed)
-        anchoring = sum(take_diverged[-REANCHOR_AFTER[1]:]) >= REANCHOR_AFTER[0]
+        # the first take's anchor is the reference itself: only a later take's can be wrong
+        anchoring = anchor_frame > 0 and sum(take_diverged[-REANCHOR_AFTER[1]:]) >= REANCHOR_AFTER[0]
         homographies.append(homography)
         residuals.append(residual)
         iterations.append(rounds)
